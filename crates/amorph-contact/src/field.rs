@@ -289,12 +289,12 @@ pub struct Totals {
 /// The force engine for one container (radii, r_in, r_out fixed between calls unless set).
 #[derive(Clone, Debug)]
 pub struct ForceField {
-    params: ContactParams,
-    radius: Vec<f64>,
-    r_in: f64,
-    r_out: f64,
-    list: NeighbourList,
-    partials: Vec<(f64, f64, f64)>,
+    pub(crate) params: ContactParams,
+    pub(crate) radius: Vec<f64>,
+    pub(crate) r_in: f64,
+    pub(crate) r_out: f64,
+    pub(crate) list: NeighbourList,
+    pub(crate) partials: Vec<(f64, f64, f64)>,
     kernel: Kernel,
 }
 
@@ -566,7 +566,7 @@ impl ForceField {
 
 /// Per-chunk (energy, virial, max squared move) summed in chunk order — the fixed order
 /// that makes the totals independent of the thread count.
-fn reduce_partials(partials: &[(f64, f64, f64)]) -> (f64, f64, f64) {
+pub(crate) fn reduce_partials(partials: &[(f64, f64, f64)]) -> (f64, f64, f64) {
     partials.iter().fold((0.0, 0.0, 0.0f64), |t, &(e, v, m)| {
         (t.0 + e, t.1 + v, t.2.max(m))
     })

@@ -23,7 +23,7 @@
 //! assert!((f[0] + f[1]).length() < 1e-12);
 //! ```
 //!
-//! ## Model and units (shared/spec/physics.md §1)
+//! ## Model and units (docs/physics.md §1)
 //! Lengths in the paper's units (disk radii 0.45 and 0.65), mass 1, `f64` throughout,
 //! positions as [`glam::DVec2`]. Normal Hertz force in the LAMMPS `gran/hertz/history`
 //! convention: overlap δ = R_i + R_j − ℓ, R_eff = R_i R_j/(R_i + R_j),
@@ -42,17 +42,25 @@
 //! - The neighbour list is rebuilt exactly when some disk has moved more than half the
 //!   skin since the last build (or r_in/r_out changed), so it never misses a contact.
 //!
+//! ## Damping
+//! [`ForceField::compute_damped`] adds the normal dashpot of LAMMPS `gran/hertz/history`,
+//! F = √(R_eff δ)(k_n δ − m_eff γ_n v_n) n, with unit disk mass and the central disk
+//! frozen ([`NormalDamping`]); it returns the elastic and the dashpot parts apart.
+//!
 //! ## Not for
-//! Dynamics with damping or friction, tangential forces, polydisperse walls or periodic
-//! boxes: the minimiser (amorph-fire) owns the dynamics, amorph-packing owns the protocol.
+//! Integrating equations of motion (amorph-dynamics), minimising (amorph-fire), the
+//! protocol (amorph-packing, amorph-cycle); friction, tangential forces, polydisperse
+//! walls or periodic boxes.
 
 mod config;
+mod damped;
 mod field;
 mod hertz;
 mod neighbour;
 mod observe;
 
 pub use config::{Config, ContactError};
+pub use damped::{DISK_MASS, NormalDamping};
 pub use field::{CHUNK, ContactParams, ForceField, Kernel, Totals, WallReff};
 pub use hertz::{hertz_energy, hertz_force};
 pub use neighbour::NeighbourList;

@@ -1,0 +1,512 @@
+//! Velocity Verlet with the damped contact law: the state, one step, runs and relaxations.
+
+use std::time::Instant;
+
+use amorph_contact::{Config, ContactParams, ForceField, NormalDamping, Totals};
+use glam::DVec2;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::DynamicsError;
+
+/// Disks per parallel work unit of the integrator updates (fixed: the reductions, and so
+/// the results, do not depend on the thread count).
+const BLOCK: usize = 4096;
+
+/// Steps between progress reports (and between hand-overs to the thread pool).
+const REPORT_EVERY: u64 = 1000;
+
+/// Parameters of the damped dynamics.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DemParams {
+    /// Time step. Default 5·10⁻⁴ (stable up to contact frequencies ω ≈ 4·10³).
+    pub dt: f64,
+    /// Normal damping γ_n of the contacts (LAMMPS `gran/hertz/history`). Default 50, the
+    /// value LAMMPS's documentation pairs with k_n = 2·10⁵.
+    pub gamma_n: f64,
+    /// Viscous damping γ_v: a force −γ_v v on every mobile disk (LAMMPS `fix viscous`).
+    /// Default 0.
+    pub gamma_viscous: f64,
+    /// Clip the total contact force at zero (LAMMPS `limit_damping`). Default false.
+    pub limit_damping: bool,
+}
+
+impl Default for DemParams {
+    fn default() -> Self {
+        DemParams {
+            dt: 5e-4,
+            gamma_n: 50.0,
+            gamma_viscous: 0.0,
+            limit_damping: false,
+        }
+    }
+}
+
+impl DemParams {
+    /// Check dt > 0, γ_n ≥ 0, γ_v ≥ 0, all finite, and that the explicit viscous kick
+    /// is stable (γ_v dt < 2).
+    pub fn validate(&self) -> Result<(), DynamicsError> {
+        if !(self.dt > 0.0 && self.dt.is_finite()) {
+            return Err(DynamicsError::BadParameter(format!(
+                "time step dt = {} must be positive and finite",
+                self.dt
+            )));
+        }
+        if !(self.gamma_n >= 0.0 && self.gamma_n.is_finite()) {
+            return Err(DynamicsError::BadParameter(format!(
+                "normal damping gamma_n = {} must be finite and ≥ 0",
+                self.gamma_n
+            )));
+        }
+        if !(self.gamma_viscous >= 0.0 && self.gamma_viscous.is_finite()) {
+            return Err(DynamicsError::BadParameter(format!(
+                "viscous damping gamma_viscous = {} must be finite and ≥ 0",
+                self.gamma_viscous
+            )));
+        }
+        if self.gamma_viscous * self.dt >= 2.0 {
+            return Err(DynamicsError::BadParameter(format!(
+                "gamma_viscous · dt = {} ≥ 2 makes the explicit viscous kick unstable: lower dt",
+                self.gamma_viscous * self.dt
+            )));
+        }
+        Ok(())
+    }
+
+    fn damping(&self) -> NormalDamping {
+        NormalDamping {
+            gamma_n: self.gamma_n,
+            limit_damping: self.limit_damping,
+        }
+    }
+}
+
+/// Which force's maximum stops a relaxation (see the crate docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ForceMeasure {
+    /// The elastic (Hertz) force alone: the state is an equilibrium of the energy.
+    #[default]
+    Elastic,
+    /// The total force, dashpots and viscous damping included (LAMMPS's `fmax`).
+    Total,
+}
+
+/// When [`Dem::relax`] stops.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Stop {
+    /// Stop when F_max < f_tol. Default 10⁻⁶ (the paper's).
+    pub f_tol: f64,
+    /// Which F_max. Default [`ForceMeasure::Elastic`].
+    pub force: ForceMeasure,
+    /// And, in addition, the kinetic energy per mobile disk is below this. Default ∞
+    /// (no kinetic criterion).
+    pub kinetic_per_disk: f64,
+    /// Step budget; running out is [`DynamicsError::NotConverged`]. Default 2·10⁷.
+    pub max_steps: u64,
+}
+
+impl Default for Stop {
+    fn default() -> Self {
+        Stop {
+            f_tol: 1e-6,
+            force: ForceMeasure::Elastic,
+            kinetic_per_disk: f64::INFINITY,
+            max_steps: 20_000_000,
+        }
+    }
+}
+
+impl Stop {
+    fn validate(&self) -> Result<(), DynamicsError> {
+        if !(self.f_tol > 0.0 && self.f_tol.is_finite()) {
+            return Err(DynamicsError::BadParameter(format!(
+                "force tolerance f_tol = {} must be positive and finite",
+                self.f_tol
+            )));
+        }
+        if self.kinetic_per_disk.is_nan() || self.kinetic_per_disk <= 0.0 {
+            return Err(DynamicsError::BadParameter(format!(
+                "kinetic-energy bound per disk {} must be positive (∞ for none)",
+                self.kinetic_per_disk
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A progress sample.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Steps taken in this run or relaxation.
+    pub step: u64,
+    /// Elastic energy.
+    pub energy: f64,
+    /// Kinetic energy.
+    pub kinetic_energy: f64,
+    /// Largest elastic force on a mobile disk.
+    pub f_max: f64,
+    /// Largest total force on a mobile disk.
+    pub f_max_total: f64,
+}
+
+/// What a run or a relaxation did. Energies are totals over the mobile disks.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DemReport {
+    /// Steps taken.
+    pub steps: u64,
+    /// Largest elastic force at the end.
+    pub f_max: f64,
+    /// Largest total force (dashpots and viscous damping included) at the end.
+    pub f_max_total: f64,
+    /// Kinetic energy at the end.
+    pub kinetic_energy: f64,
+    /// Elastic energy at the end.
+    pub energy: f64,
+    /// Energy removed by the contact dashpots during this run.
+    pub dissipated_normal: f64,
+    /// Energy removed by the viscous damping during this run.
+    pub dissipated_viscous: f64,
+    /// Neighbour-list builds during this run.
+    pub list_builds: usize,
+    /// Wall time in seconds (informational only; not part of any result's identity).
+    pub seconds: f64,
+}
+
+impl DemReport {
+    /// Total energy removed by the dampers.
+    pub fn dissipated(&self) -> f64 {
+        self.dissipated_normal + self.dissipated_viscous
+    }
+}
+
+/// The state of the damped dynamics of one container: velocities, the forces of the last
+/// evaluation and the per-disk energy tallies. Positions stay in the caller's [`Config`].
+#[derive(Clone, Debug)]
+pub struct Dem {
+    ff: ForceField,
+    params: DemParams,
+    vel: Vec<DVec2>,
+    f_el: Vec<DVec2>,
+    f_dash: Vec<DVec2>,
+    f_vis: Vec<DVec2>,
+    /// Per disk: [dashpot, viscous] energy removed since the tallies were reset.
+    tally: Vec<[f64; 2]>,
+    partials: Vec<Sums>,
+    totals: Totals,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Sums {
+    kinetic: f64,
+    f2_el: f64,
+    f2_tot: f64,
+}
+
+impl Dem {
+    /// Damped dynamics for the container and radii of `cfg`, from rest.
+    pub fn new(
+        cfg: &Config,
+        contact: ContactParams,
+        params: DemParams,
+    ) -> Result<Dem, DynamicsError> {
+        params.validate()?;
+        let ff = ForceField::new(cfg, contact)?;
+        let n = cfg.n();
+        Ok(Dem {
+            ff,
+            params,
+            vel: vec![DVec2::ZERO; n],
+            f_el: vec![DVec2::ZERO; n],
+            f_dash: vec![DVec2::ZERO; n],
+            f_vis: vec![DVec2::ZERO; n],
+            tally: vec![[0.0; 2]; n],
+            partials: Vec::new(),
+            totals: Totals::default(),
+        })
+    }
+
+    /// Start from these velocities instead of rest.
+    pub fn set_velocities(&mut self, vel: &[DVec2]) -> Result<(), DynamicsError> {
+        if vel.len() != self.vel.len() {
+            return Err(DynamicsError::BadParameter(format!(
+                "{} velocities for {} disks",
+                vel.len(),
+                self.vel.len()
+            )));
+        }
+        if let Some(i) = vel.iter().position(|v| !v.is_finite()) {
+            return Err(DynamicsError::BadParameter(format!(
+                "velocity of disk {i} is not finite: {:?}",
+                vel[i]
+            )));
+        }
+        self.vel.copy_from_slice(vel);
+        Ok(())
+    }
+
+    /// Velocities of the mobile disks.
+    pub fn velocities(&self) -> &[DVec2] {
+        &self.vel
+    }
+
+    /// Bring the disks to rest (velocities zero; tallies kept).
+    pub fn stop_motion(&mut self) {
+        self.vel.fill(DVec2::ZERO);
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &DemParams {
+        &self.params
+    }
+
+    /// Per disk, the energy removed by its [dashpots, viscous damping] since the last
+    /// [`reset_tally`](Self::reset_tally) (see the crate docs for what a share means).
+    pub fn dissipation_per_disk(&self) -> &[[f64; 2]] {
+        &self.tally
+    }
+
+    /// Zero the per-disk tallies.
+    pub fn reset_tally(&mut self) {
+        self.tally.fill([0.0; 2]);
+    }
+
+    /// Kinetic energy ½ Σ m v².
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * amorph_contact::DISK_MASS * self.vel.iter().map(|v| v.length_squared()).sum::<f64>()
+    }
+
+    /// Run exactly `steps` steps from the current positions and velocities.
+    pub fn run(
+        &mut self,
+        cfg: &mut Config,
+        steps: u64,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<DemReport, DynamicsError> {
+        self.advance(cfg, steps, None, progress)
+    }
+
+    /// Run until the [`Stop`] criterion holds (checked after every step, and before the
+    /// first one); running out of `stop.max_steps` is an error carrying the report.
+    pub fn relax(
+        &mut self,
+        cfg: &mut Config,
+        stop: &Stop,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<DemReport, DynamicsError> {
+        stop.validate()?;
+        let rep = self.advance(cfg, stop.max_steps, Some(stop), progress)?;
+        if met(stop, &rep, cfg.n()) {
+            Ok(rep)
+        } else {
+            Err(DynamicsError::NotConverged { report: rep })
+        }
+    }
+
+    fn advance(
+        &mut self,
+        cfg: &mut Config,
+        steps: u64,
+        stop: Option<&Stop>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<DemReport, DynamicsError> {
+        cfg.validate()?;
+        if cfg.n() != self.vel.len() || cfg.radius != self.ff.radius() {
+            return Err(DynamicsError::BadParameter(
+                "the configuration's disks differ from the ones the dynamics was made for".into(),
+            ));
+        }
+        self.ff.set_r_in(cfg.r_in);
+        self.ff.set_r_out(cfg.r_out);
+        let t0 = Instant::now();
+        let builds0 = self.ff.neighbour_list().builds();
+        let tally0 = self.tally_sums();
+        // setup, as LAMMPS's `run`: forces at the current (x, v)
+        let mut sums = on_pool(|| self.setup(&cfg.pos));
+        let n = cfg.n();
+        let mut done = 0u64;
+        let report = |me: &Dem, done: u64, s: &Sums| {
+            let t = me.tally_sums();
+            DemReport {
+                steps: done,
+                f_max: s.f2_el.sqrt(),
+                f_max_total: s.f2_tot.sqrt(),
+                kinetic_energy: s.kinetic,
+                energy: me.totals.energy,
+                dissipated_normal: t[0] - tally0[0],
+                dissipated_viscous: t[1] - tally0[1],
+                list_builds: me.ff.neighbour_list().builds() - builds0,
+                seconds: t0.elapsed().as_secs_f64(),
+            }
+        };
+        let mut stopped = stop.is_some_and(|s| met(s, &report(self, 0, &sums), n));
+        while done < steps && !stopped {
+            let block = (steps - done).min(REPORT_EVERY);
+            let (k, s) = on_pool(|| {
+                let mut s = Sums::default();
+                for k in 0..block {
+                    s = self.step(&mut cfg.pos);
+                    if !(s.kinetic.is_finite() && self.totals.energy.is_finite()) {
+                        return (k + 1, s);
+                    }
+                    if let Some(st) = stop {
+                        let f2 = match st.force {
+                            ForceMeasure::Elastic => s.f2_el,
+                            ForceMeasure::Total => s.f2_tot,
+                        };
+                        if f2 < st.f_tol * st.f_tol && s.kinetic < st.kinetic_per_disk * n as f64 {
+                            return (k + 1, s);
+                        }
+                    }
+                }
+                (block, s)
+            });
+            done += k;
+            sums = s;
+            if !(sums.kinetic.is_finite() && self.totals.energy.is_finite()) {
+                return Err(DynamicsError::NonFinite {
+                    step: done,
+                    dt: self.params.dt,
+                });
+            }
+            stopped = k < block;
+            progress(&Progress {
+                step: done,
+                energy: self.totals.energy,
+                kinetic_energy: sums.kinetic,
+                f_max: sums.f2_el.sqrt(),
+                f_max_total: sums.f2_tot.sqrt(),
+            });
+        }
+        Ok(report(self, done, &sums))
+    }
+
+    fn tally_sums(&self) -> [f64; 2] {
+        // fixed order: the same bits for any thread count
+        self.tally
+            .iter()
+            .fold([0.0; 2], |a, t| [a[0] + t[0], a[1] + t[1]])
+    }
+
+    /// Forces at the current state (no kick); returns the sums of that state.
+    fn setup(&mut self, pos: &[DVec2]) -> Sums {
+        self.totals = self.ff.compute_damped(
+            pos,
+            &self.vel,
+            self.params.damping(),
+            &mut self.f_el,
+            &mut self.f_dash,
+        );
+        let g = self.params.gamma_viscous;
+        self.partials.resize(self.vel.len().div_ceil(BLOCK), Sums::default());
+        self.f_vis
+            .par_chunks_mut(BLOCK)
+            .zip(self.vel.par_chunks(BLOCK))
+            .zip(self.f_el.par_chunks(BLOCK))
+            .zip(self.f_dash.par_chunks(BLOCK))
+            .zip(self.partials.par_iter_mut())
+            .for_each(|((((fv, v), fe), fd), part)| {
+                let mut s = Sums::default();
+                for k in 0..fv.len() {
+                    fv[k] = v[k] * -g;
+                    s.kinetic += 0.5 * v[k].length_squared();
+                    s.f2_el = s.f2_el.max(fe[k].length_squared());
+                    s.f2_tot = s.f2_tot.max((fe[k] + fd[k] + fv[k]).length_squared());
+                }
+                *part = s;
+            });
+        reduce(&self.partials)
+    }
+
+    /// One velocity-Verlet step; returns the sums of the new state.
+    fn step(&mut self, pos: &mut [DVec2]) -> Sums {
+        let h = 0.5 * self.params.dt;
+        let dt = self.params.dt;
+        // 1. half kick with the previous forces, drift; tally the dampers' work
+        pos.par_chunks_mut(BLOCK)
+            .zip(self.vel.par_chunks_mut(BLOCK))
+            .zip(self.f_el.par_chunks(BLOCK))
+            .zip(self.f_dash.par_chunks(BLOCK))
+            .zip(self.f_vis.par_chunks(BLOCK))
+            .zip(self.tally.par_chunks_mut(BLOCK))
+            .for_each(|(((((x, v), fe), fd), fv), ta)| {
+                for k in 0..x.len() {
+                    let va = v[k];
+                    let vb = va + (fe[k] + fd[k] + fv[k]) * h;
+                    let w = (va + vb) * (0.5 * h);
+                    ta[k][0] -= fd[k].dot(w);
+                    ta[k][1] -= fv[k].dot(w);
+                    v[k] = vb;
+                    x[k] += vb * dt;
+                }
+            });
+        // 2. forces at the new positions and the half-step velocities
+        self.totals = self.ff.compute_damped(
+            pos,
+            &self.vel,
+            self.params.damping(),
+            &mut self.f_el,
+            &mut self.f_dash,
+        );
+        // 3. viscous force, second half kick, tallies, sums of the new state
+        let g = self.params.gamma_viscous;
+        self.partials.resize(self.vel.len().div_ceil(BLOCK), Sums::default());
+        self.vel
+            .par_chunks_mut(BLOCK)
+            .zip(self.f_el.par_chunks(BLOCK))
+            .zip(self.f_dash.par_chunks(BLOCK))
+            .zip(self.f_vis.par_chunks_mut(BLOCK))
+            .zip(self.tally.par_chunks_mut(BLOCK))
+            .zip(self.partials.par_iter_mut())
+            .for_each(|(((((v, fe), fd), fv), ta), part)| {
+                let mut s = Sums::default();
+                for k in 0..v.len() {
+                    let va = v[k];
+                    fv[k] = va * -g;
+                    let f = fe[k] + fd[k] + fv[k];
+                    let vb = va + f * h;
+                    let w = (va + vb) * (0.5 * h);
+                    ta[k][0] -= fd[k].dot(w);
+                    ta[k][1] -= fv[k].dot(w);
+                    v[k] = vb;
+                    s.kinetic += 0.5 * vb.length_squared();
+                    s.f2_el = s.f2_el.max(fe[k].length_squared());
+                    s.f2_tot = s.f2_tot.max(f.length_squared());
+                }
+                *part = s;
+            });
+        reduce(&self.partials)
+    }
+}
+
+fn met(stop: &Stop, rep: &DemReport, n: usize) -> bool {
+    let f = match stop.force {
+        ForceMeasure::Elastic => rep.f_max,
+        ForceMeasure::Total => rep.f_max_total,
+    };
+    f < stop.f_tol && rep.kinetic_energy < stop.kinetic_per_disk * n as f64
+}
+
+/// Per-block sums reduced in block order (max is order-free; the sum is not).
+fn reduce(partials: &[Sums]) -> Sums {
+    partials.iter().fold(Sums::default(), |a, p| Sums {
+        kinetic: a.kinetic + p.kinetic,
+        f2_el: a.f2_el.max(p.f2_el),
+        f2_tot: a.f2_tot.max(p.f2_tot),
+    })
+}
+
+/// Run `f` as one job on the rayon pool. Called from outside the pool, every parallel
+/// loop of every step would otherwise be a cross-thread hand-over, several per step.
+fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if rayon::current_thread_index().is_some() {
+        return f();
+    }
+    let mut out = None;
+    rayon::in_place_scope(|s| {
+        let out = &mut out;
+        s.spawn(move |_| *out = Some(f()));
+    });
+    out.expect("the job ran")
+}
