@@ -2,7 +2,7 @@
 //!
 //! Needs the `lmp` binary (Debian: `apt-get install lammps`). A seeded, overlapping
 //! configuration (relaxed only to F_max < 5, so forces are large) is written as a LAMMPS
-//! data file by `amorph_cycle::io`, LAMMPS evaluates it with `pair_style
+//! data file by `amorph_io`, LAMMPS evaluates it with `pair_style
 //! gran/hertz/history` and `fix wall/gran/region` (no damping, no friction), and three
 //! numbers are compared: F_max over the mobile disks, the net force on the central disk,
 //! and the virial pressure (LAMMPS divides by its box area 4 r_out², we by the annulus
@@ -76,7 +76,7 @@ pub fn run(args: &LammpsArgs) -> anyhow::Result<()> {
             ..FireParams::default()
         },
     )?;
-    amorph_cycle::io::write_lammps_data(&dir.join("conf.data"), &cfg)?;
+    amorph_io::write_lammps_data(&dir.join("conf.data"), &cfg)?;
     std::fs::write(dir.join("in.check"), INPUT)?;
     let out = Command::new("lmp")
         .current_dir(&dir)

@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use amorph_cycle::io;
+use amorph_io as io;
 use serde_json::Value;
 
 fn amorph(args: &[&str]) -> Output {

@@ -5,7 +5,8 @@
 //! relax — then measure the displacement fields and their angle-averaged profiles, fit
 //! both legs with screened elasticity (amorph-continuum), estimate μ from the force on
 //! the central disk, and evaluate the dissipation integral I (amorph-dissipation).
-//! It is the only library crate that touches files ([`io`], checkpoints, results).
+//! It writes its outputs (checkpoints, results, profiles) through amorph-io, re-exported as
+//! [`io`] for the code that reached the formats here before they had their own crate.
 //!
 //! ```no_run
 //! use amorph_cycle::{CycleParams, run_cycle};
@@ -33,8 +34,10 @@
 //!   that says which stage and how far it got; checkpoints of finished stages are kept.
 
 pub mod fields;
-pub mod io;
 mod run;
+
+/// The file formats (the `amorph-io` crate).
+pub use amorph_io as io;
 
 pub use fields::{Fields, polar_profile, rattler_mask};
 pub use run::{CycleError, CycleEvent, CycleParams, CycleResults, LegFit, Row, run_cycle};

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use amorph_contact::{ContactParams, WallReff};
-use amorph_cycle::io::{self, Format, Loaded, Metadata};
+use amorph_io::{self as io, Format, Loaded, Metadata};
 use amorph_fire::FireParams;
 use amorph_packing::Progress;
 use anyhow::Context;

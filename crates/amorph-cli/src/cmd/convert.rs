@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use amorph_cycle::io::{Format, Metadata};
+use amorph_io::{Format, Metadata};
 
 use super::common::{self, FormatArg};
 

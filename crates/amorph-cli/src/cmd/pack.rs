@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use amorph_contact::ContactParams;
-use amorph_cycle::io::Metadata;
+use amorph_io::Metadata;
 use amorph_packing::{PackParams, Target, pack};
 
 use super::common::{self, FormatArg, ProgressSink, WallReffArg};

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use amorph_contact::observe;
-use amorph_cycle::io::{Metadata, TOOL_VERSION};
+use amorph_io::{Metadata, TOOL_VERSION};
 use amorph_packing::relax_with;
 use anyhow::Context;
 

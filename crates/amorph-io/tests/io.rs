@@ -1,4 +1,4 @@
-//! Contract tests of `amorph_cycle::io`:
+//! Contract tests of amorph-io:
 //! - a configuration file round-trips to the same bytes (write → read → write);
 //! - a LAMMPS data file written by amorph reads back to a bitwise-identical configuration;
 //! - every file of the bad-input corpus (`data/bad/`) gives its own specific error;
@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use amorph_contact::{Config, ContactError, ContactParams, WallReff, observe};
-use amorph_cycle::io::{self, ConfigFile, Format, IoError, Metadata};
+use amorph_io::{self as io, ConfigFile, Format, IoError, Metadata};
 use amorph_packing::Target;
 use glam::DVec2;
 use rand::{Rng, SeedableRng};
@@ -26,7 +26,7 @@ fn bad(name: &str) -> PathBuf {
 /// A fresh, empty scratch directory for one test.
 fn scratch(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("amorph-cycle-io")
+        .join("amorph-io")
         .join(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
@@ -540,7 +540,7 @@ fn empty_file_is_named() {
     assert!(matches!(&e, IoError::Io { action: "read", .. }), "{e}");
 }
 
-/// The CBOR part of the corpus as committed; `cargo test -p amorph-cycle --test io --
+/// The CBOR part of the corpus as committed; `cargo test -p amorph-io --test io --
 /// --ignored regenerate_bad_cbor` rewrites it (the bytes depend only on this code).
 fn bad_cbor_files() -> Vec<(&'static str, Vec<u8>)> {
     #[derive(Serialize)]
