@@ -79,7 +79,7 @@ fn relaxed_packing(n: usize) -> anyhow::Result<Config> {
     let rep = relax(&mut cfg, ContactParams::default(), &FireParams::default())?;
     eprintln!(
         "bench:   {} FIRE steps in {:.1} s",
-        rep.fire.steps,
+        rep.steps(),
         t0.elapsed().as_secs_f64()
     );
     cfg.sort_spatially(1.3);
@@ -152,8 +152,8 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         println!(
             "\nrelax N = {n} from random, r_out = {r_out:.3}: {} FIRE steps, {} force evaluations, {secs:.2} s \
              (LAMMPS reference: 34,769 steps, 51 s); P_wall = {:.2}, E = {:.1}, F_max = {:.2e}, list builds {}",
-            rep.fire.steps,
-            rep.fire.evaluations,
+            rep.steps(),
+            rep.fire.as_ref().map_or(0, |f| f.evaluations),
             obs.p_wall,
             obs.energy,
             obs.f_max,

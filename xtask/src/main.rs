@@ -4,6 +4,7 @@
 //! - `cargo xtask elastic`: the P = 30, ε = 25 % check (Fig. 1).
 //! - `cargo xtask dissipation`: ⟨ΔE/I⟩ vs ⟨κo⟩ (Fig. 5).
 //! - `cargo xtask lammps`: our engine against LAMMPS on one configuration (needs `lmp`).
+//! - `cargo xtask protocol`: the protocol study (FIRE against damped dynamics, over seeds).
 //! - `cargo xtask bench`: per-disk-step cost and relaxation-from-random timings.
 //!
 //! The workspace root is found from `CARGO_MANIFEST_DIR`; outputs go under `target/`.
@@ -13,6 +14,7 @@ mod lammps;
 mod paper;
 mod paper_cycle;
 mod plot;
+mod protocol;
 
 use std::path::PathBuf;
 
@@ -38,6 +40,8 @@ enum Task {
     Lammps(lammps::LammpsArgs),
     /// ΔE/I vs κo over five geometries and several realisations at ε = 15 %.
     Dissipation(paper_cycle::PaperArgs),
+    /// What the relaxation protocol (FIRE, damped dynamics) does to the cycle, over seeds.
+    Protocol(protocol::ProtocolArgs),
 }
 
 /// The workspace root.
@@ -55,5 +59,6 @@ fn main() -> anyhow::Result<()> {
         Task::Lammps(a) => lammps::run(&a),
         Task::Elastic(a) => paper_cycle::elastic(&a),
         Task::Dissipation(a) => paper_cycle::dissipation(&a),
+        Task::Protocol(a) => protocol::run(&a),
     }
 }

@@ -34,6 +34,7 @@
 //!   that says which stage and how far it got; checkpoints of finished stages are kept.
 
 pub mod fields;
+pub mod lammps;
 mod run;
 
 /// The file formats (the `amorph-io` crate).

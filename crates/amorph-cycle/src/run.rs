@@ -9,9 +9,8 @@ use amorph_continuum::{
     Chirality, FitOptions, FitResult, Geometry, Profile, Solution, elastic_d_r, fit,
 };
 use amorph_dissipation::{Annulus, CycleEnergies, DissipationIntegral, SampledProfiles};
-use amorph_packing::{
-    InertialParams, PackParams, Packing, Progress, RelaxReport, damped_md, pack, relax_with,
-};
+use amorph_dynamics::{InertialParams, damped_md};
+use amorph_packing::{Dynamics, PackParams, Packing, Progress, RelaxReport, pack, relax_dynamics};
 use serde::{Deserialize, Serialize};
 
 use crate::fields::{Fields, polar_profile, rattler_mask};
@@ -33,9 +32,12 @@ pub struct CycleParams {
     pub bin_width: f64,
     /// Options of the screened-elasticity fits.
     pub fit: FitOptions,
-    /// If set, every radius change of the cycle is followed by this damped-MD stage
-    /// (inertia, "Newton's second law with damping") before FIRE finishes the relaxation.
-    /// Default: none, FIRE alone (physics.md §2).
+    /// How each radius change of the cycle is relaxed: FIRE (default) or the paper's
+    /// damped dynamics, possibly handing off to FIRE (docs/physics.md §2). The
+    /// preparation's dynamics is `pack.dynamics`.
+    pub dynamics: Dynamics,
+    /// If set, every radius change of the cycle is first followed by this fixed-time,
+    /// viscously damped stage, then relaxed by `dynamics`. Default: none.
     pub inertial: Option<InertialParams>,
 }
 
@@ -47,6 +49,7 @@ impl Default for CycleParams {
             substeps: 1,
             bin_width: 2.2,
             fit: FitOptions::default(),
+            dynamics: Dynamics::Fire,
             inertial: None,
         }
     }
@@ -200,8 +203,23 @@ pub struct Row {
     /// RMS of the residual field X_f − X_b over the kept disks.
     #[serde(deserialize_with = "f64_or_nan")]
     pub residual_rms: f64,
+    /// 100 (P_b − P_f) / P_b.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub delta_p_percent: f64,
     /// FIRE steps of the inflation and deflation relaxations.
     pub fire_steps: [u64; 2],
+    /// Damped-dynamics steps of the inflation and deflation relaxations (0 with FIRE).
+    #[serde(default)]
+    pub dem_steps: [u64; 2],
+    /// Energy removed by the contact dashpots in the inflation and deflation relaxations.
+    #[serde(default)]
+    pub dissipated_normal: [f64; 2],
+    /// Energy removed by viscous damping in the inflation and deflation relaxations.
+    #[serde(default)]
+    pub dissipated_viscous: [f64; 2],
+    /// Kinetic energy when the damped dynamics stopped (or handed off), per leg.
+    #[serde(default)]
+    pub kinetic_at_stop: [f64; 2],
     /// The inflation-leg fit in full.
     pub inflation_fit: LegFit,
     /// The deflation-leg fit in full (d0 = −ε r_in on the same annulus).
@@ -265,7 +283,14 @@ impl Ctx<'_, '_> {
             return Ok(None);
         }
         let c: Checkpoint = io::read_cbor_versioned(&path, CHECKPOINT_KIND, CHECKPOINT_VERSION)?;
-        if c.params != *self.params {
+        // the prepared packing depends on the preparation's parameters only, so runs that
+        // differ in what follows (dynamics, inflations) can share it
+        let same = if stage == "prepared" {
+            c.params.pack == self.params.pack
+        } else {
+            c.params == *self.params
+        };
+        if !same {
             return Err(CycleError::Directory(format!(
                 "checkpoint {} was made with different parameters; use another --out, or delete the directory to start over",
                 path.display()
@@ -332,6 +357,7 @@ impl Ctx<'_, '_> {
         let t0 = Instant::now();
         let mut reports = Vec::new();
         let mut work = 0.0;
+        let mut tally: Option<Vec<[f64; 2]>> = None;
         for (k, &r_in) in r_in_path.iter().enumerate() {
             let before = energy_of(cfg, self.params)?.energy;
             cfg.r_in = r_in;
@@ -339,7 +365,10 @@ impl Ctx<'_, '_> {
             if let Some(ip) = &self.params.inertial {
                 damped_md(cfg, self.params.pack.contact, ip).map_err(|e| CycleError::Packing {
                     stage: format!("{stage} (damped MD)"),
-                    error: e,
+                    error: amorph_packing::PackingError::Dynamics {
+                        stage: "inertial".into(),
+                        error: e,
+                    },
                 })?;
             }
             let name = if r_in_path.len() > 1 {
@@ -348,10 +377,11 @@ impl Ctx<'_, '_> {
                 stage.to_string()
             };
             let events = &mut *self.events;
-            let rep = relax_with(
+            let (rep, t) = relax_dynamics(
                 cfg,
                 self.params.pack.contact,
                 &self.params.pack.fire,
+                &self.params.dynamics,
                 &name,
                 &mut |p| {
                     let _ = events(&CycleEvent::Relax(p));
@@ -361,7 +391,21 @@ impl Ctx<'_, '_> {
                 stage: name.clone(),
                 error: e,
             })?;
+            if let Some(t) = t {
+                let acc = tally.get_or_insert_with(|| vec![[0.0; 2]; t.len()]);
+                for (a, b) in acc.iter_mut().zip(&t) {
+                    a[0] += b[0];
+                    a[1] += b[1];
+                }
+            }
             reports.push(rep);
+        }
+        if let Some(t) = &tally {
+            write_dissipation(
+                &self.dir.join("dissipation").join(format!("{stage}.csv")),
+                cfg,
+                t,
+            )?;
         }
         self.save(stage, cfg, reports.clone(), work, None)?;
         self.check_stop(stage, t0.elapsed().as_secs_f64())?;
@@ -389,6 +433,16 @@ fn fit_leg(profile: &Profile, geometry: Geometry, opts: &FitOptions) -> LegFit {
 }
 
 fn validate(params: &CycleParams) -> Result<(), CycleError> {
+    for (what, d) in [
+        ("cycle", &params.dynamics),
+        ("preparation", &params.pack.dynamics),
+    ] {
+        if let Dynamics::Dem(d) = d {
+            d.params
+                .validate()
+                .map_err(|e| CycleError::BadParameter(format!("{what} dynamics: {e}")))?;
+        }
+    }
     if params.inflations.is_empty() {
         return Err(CycleError::BadParameter(
             "give at least one inflation".into(),
@@ -431,7 +485,7 @@ pub fn run_cycle(
             dir.display()
         )));
     }
-    for sub in ["checkpoints", "configs", "profiles"] {
+    for sub in ["checkpoints", "configs", "profiles", "dissipation"] {
         std::fs::create_dir_all(dir.join(sub)).map_err(|e| {
             CycleError::Directory(format!("cannot create {}: {e}", dir.join(sub).display()))
         })?;
@@ -662,9 +716,20 @@ pub fn run_cycle(
             energies,
             disks_used: kept.len(),
             residual_rms,
-            fire_steps: [
-                rep1.iter().map(|r| r.fire.steps).sum(),
-                rep2.iter().map(|r| r.fire.steps).sum(),
+            delta_p_percent: 100.0 * (obs_b.pressure - obs_f.pressure) / obs_b.pressure,
+            fire_steps: [fire_steps(&rep1), fire_steps(&rep2)],
+            dem_steps: [dem_sum(&rep1, |d| d.steps), dem_sum(&rep2, |d| d.steps)],
+            dissipated_normal: [
+                dem_sum(&rep1, |d| d.dissipated_normal),
+                dem_sum(&rep2, |d| d.dissipated_normal),
+            ],
+            dissipated_viscous: [
+                dem_sum(&rep1, |d| d.dissipated_viscous),
+                dem_sum(&rep2, |d| d.dissipated_viscous),
+            ],
+            kinetic_at_stop: [
+                dem_sum(&rep1, |d| d.kinetic_energy),
+                dem_sum(&rep2, |d| d.kinetic_energy),
             ],
             inflation_fit: fit1,
             deflation_fit: fit2,
@@ -685,6 +750,40 @@ pub fn run_cycle(
         .map_err(|e| CycleError::Io(io::IoError::Encode(e.to_string())))?;
     io::write_atomic(&dir.join("timing.json"), &tj)?;
     Ok(results)
+}
+
+fn fire_steps(reps: &[RelaxReport]) -> u64 {
+    reps.iter()
+        .map(|r| r.fire.as_ref().map_or(0, |f| f.steps))
+        .sum()
+}
+
+/// Σ over a stage's damped relaxations of one report quantity (zero with FIRE).
+fn dem_sum<T: std::iter::Sum<T> + Default>(
+    reps: &[RelaxReport],
+    q: impl Fn(&amorph_dynamics::DemReport) -> T,
+) -> T {
+    reps.iter().filter_map(|r| r.dem.as_ref()).map(q).sum()
+}
+
+/// Per-disk energy removed by the dampers in one stage, with the disk's position at the
+/// end of the stage: `id,x,y,radius,dissipated_normal,dissipated_viscous` (id from 1, as
+/// LAMMPS's; the central disk is not listed).
+fn write_dissipation(path: &Path, cfg: &Config, t: &[[f64; 2]]) -> Result<(), CycleError> {
+    let mut s = String::from("id,x,y,radius,dissipated_normal,dissipated_viscous\n");
+    for (i, (p, d)) in cfg.pos.iter().zip(t).enumerate() {
+        s.push_str(&format!(
+            "{},{:?},{:?},{:?},{:?},{:?}\n",
+            i + 1,
+            p.x,
+            p.y,
+            cfg.radius[i],
+            d[0],
+            d[1]
+        ));
+    }
+    io::write_atomic(path, s.as_bytes())?;
+    Ok(())
 }
 
 fn write_profile(path: &Path, p: &Profile) -> Result<(), CycleError> {

@@ -30,8 +30,8 @@ fn main() {
         Ok(r) => println!(
             "{:?} steps {} uphill {} {:.2}s",
             a,
-            r.fire.steps,
-            r.fire.uphill_steps,
+            r.steps(),
+            r.fire.as_ref().map_or(0, |f| f.uphill_steps),
             t0.elapsed().as_secs_f64()
         ),
         Err(e) => println!("{:?} error {e}", a),

@@ -2,8 +2,10 @@
 //!
 //! One job: make the relaxed starting configuration of the cycle (physics.md §3, steps
 //! 1–2) — seeded random placement of N bidisperse disks between a fixed central disk and
-//! a fixed outer wall, FIRE relaxation to F_max < f_tol, and, for a target pressure, the
-//! search over the wall radius r_out (affine rescaling + re-relaxation).
+//! a fixed outer wall, relaxation to F_max < f_tol (FIRE, or the paper's damped dynamics
+//! from amorph-dynamics, or damped dynamics handing off to FIRE: [`Dynamics`],
+//! [`relax_dynamics`]), and, for a target pressure, the search over the wall radius r_out
+//! (affine rescaling + FIRE re-relaxation).
 //!
 //! ```no_run
 //! use amorph_packing::{PackParams, Target, pack};
@@ -27,10 +29,13 @@
 //!   that cannot bracket or converge, is a [`PackingError`] that says how far it got.
 //! - No I/O: progress goes to a caller-supplied callback.
 
+mod dynamics;
 mod relax;
 mod search;
 
-pub use relax::{InertialParams, MdReport, Progress, RelaxReport, damped_md, relax, relax_with};
+pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
+pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
+pub use relax::{Progress, RelaxReport, relax, relax_with};
 pub use search::{
     PackParams, Packing, PressureStep, Target, pack, r_out_for_phi, random_placement,
 };
@@ -49,6 +54,14 @@ pub enum PackingError {
         stage: String,
         /// The minimiser's error, with the F_max it reached.
         error: amorph_fire::FireError,
+    },
+    /// The damped dynamics failed (bad parameter, budget, non-finite state).
+    #[error("{stage}: {error}")]
+    Dynamics {
+        /// Which stage was relaxing.
+        stage: String,
+        /// What went wrong, with the state it reached.
+        error: amorph_dynamics::DynamicsError,
     },
     /// A parameter is out of range.
     #[error("bad packing parameter: {0}")]

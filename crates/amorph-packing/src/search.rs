@@ -7,6 +7,7 @@ use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::PackingError;
+use crate::dynamics::{Dynamics, relax_dynamics};
 use crate::relax::{Progress, RelaxReport, relax_field};
 
 /// What the packing is relaxed to.
@@ -46,8 +47,12 @@ pub struct PackParams {
     pub max_search_iters: usize,
     /// Contact-law parameters.
     pub contact: ContactParams,
-    /// Minimiser parameters (f_tol = 1e-6 by default).
+    /// Minimiser parameters (f_tol = 1e-6 by default; also the tolerance of damped
+    /// dynamics).
     pub fire: FireParams,
+    /// How the random placement is relaxed (default FIRE). Damped dynamics is the
+    /// paper's route at a fixed r_out; the pressure search always uses FIRE.
+    pub dynamics: Dynamics,
 }
 
 impl Default for PackParams {
@@ -65,6 +70,7 @@ impl Default for PackParams {
             max_search_iters: 60,
             contact: ContactParams::default(),
             fire: FireParams::default(),
+            dynamics: Dynamics::Fire,
         }
     }
 }
@@ -174,15 +180,23 @@ pub fn pack(
             r_out_for_phi(disk_area, params.r_in, params.phi_start)
         }
     };
+    if matches!(params.target, Target::Pressure { .. }) && params.dynamics != Dynamics::Fire {
+        return Err(PackingError::BadParameter(
+            "the pressure search relaxes with FIRE; damped-dynamics preparation (the paper's route) needs a fixed wall radius or Φ".into(),
+        ));
+    }
     let mut cfg = random_placement(params.n, params.radii, params.r_in, r_out0, params.seed)?;
-    let mut ff = ForceField::new(&cfg, params.contact)?;
-    let mut relaxations = vec![relax_field(
-        &mut ff,
-        &mut cfg,
-        &params.fire,
-        "initial",
-        progress,
-    )?];
+    let mut relaxations = vec![
+        relax_dynamics(
+            &mut cfg,
+            params.contact,
+            &params.fire,
+            &params.dynamics,
+            "initial",
+            progress,
+        )?
+        .0,
+    ];
     // the random start moved every disk far: restore cache order once (identities are
     // fixed from here on)
     cfg.sort_spatially(2.0 * r1.max(r2));
@@ -236,7 +250,7 @@ fn pressure_search(
         r_out: cfg.r_out,
         phi,
         pressure: p,
-        fire_steps: relaxations[0].fire.steps,
+        fire_steps: relaxations[0].steps(),
     });
     // bracket: lo has P < target, hi has P > target
     let mut lo: Option<(f64, f64)> = None;
@@ -328,7 +342,7 @@ fn pressure_search(
             r_out: cfg.r_out,
             phi,
             pressure: p,
-            fire_steps: rep.fire.steps,
+            fire_steps: rep.steps(),
         });
         relaxations.push(rep);
     }

@@ -111,7 +111,7 @@ fn fire_converges_on_a_small_packing() {
     };
     let pk = pack_ok(&params);
     assert_eq!(pk.relaxations.len(), 1);
-    assert!(pk.relaxations[0].fire.converged);
+    assert!(pk.relaxations[0].fire.as_ref().unwrap().converged);
     assert!(pk.search.is_empty());
     assert!(
         (pk.config.phi() - 0.88).abs() < 1e-12,
@@ -367,17 +367,17 @@ fn relax_reports_progress_inside_and_outside_the_pool() {
     assert_eq!(r1.fire, r2.fire);
     assert_eq!(s1, s2);
     assert!(
-        r1.fire.steps > 1000,
+        r1.steps() > 1000,
         "needs a mid-run sample: {} steps",
-        r1.fire.steps
+        r1.steps()
     );
     let steps: Vec<u64> = s1.iter().map(|s| s.1).collect();
     assert_eq!(steps[0], 0);
-    assert_eq!(*steps.last().unwrap(), r1.fire.steps);
+    assert_eq!(*steps.last().unwrap(), r1.steps());
     assert!(steps[1..steps.len() - 1].iter().all(|s| s % 1000 == 0));
     assert_eq!(
         steps.len() as u64,
-        r1.fire.steps / 1000 + 2 - u64::from(r1.fire.steps % 1000 == 0)
+        r1.steps() / 1000 + 2 - u64::from(r1.steps() % 1000 == 0)
     );
     assert!(s1.iter().all(|s| s.0 == "t"));
     assert!(s1.last().unwrap().2 < 1e-6);

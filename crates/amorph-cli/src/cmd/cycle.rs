@@ -64,6 +64,14 @@ pub struct CycleArgs {
     /// Damping rate γ of the damped-MD stage [default: 0.1].
     #[arg(long, value_name = "G", requires = "inertial_time")]
     pub inertial_gamma: Option<f64>,
+    /// The relaxation after each radius change: FIRE (default) or damped dynamics.
+    #[command(flatten)]
+    pub dynamics: super::dynamics::DynamicsArgs,
+    /// The preparation's relaxation: fire (with the pressure search) or dem (the paper's
+    /// route: random placement at a fixed --r-out, then damped dynamics with the cycle's
+    /// damped-dynamics parameters) [default: fire, or the run file's].
+    #[arg(long, value_enum)]
+    pub prep_dynamics: Option<super::dynamics::DynamicsKind>,
     /// Output directory (results.json, profiles/, configs/, checkpoints/).
     #[arg(long, short, value_name = "DIR")]
     pub out: PathBuf,
@@ -124,6 +132,24 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
     }
     if let Some(w) = args.bin_width {
         p.bin_width = w;
+    }
+    p.dynamics = args.dynamics.apply(p.dynamics)?;
+    match args.prep_dynamics {
+        None => {}
+        Some(super::dynamics::DynamicsKind::Fire) => {
+            p.pack.dynamics = amorph_packing::Dynamics::Fire
+        }
+        Some(super::dynamics::DynamicsKind::Dem) => {
+            p.pack.dynamics = match p.dynamics {
+                d @ amorph_packing::Dynamics::Dem(_) => d,
+                amorph_packing::Dynamics::Fire => amorph_packing::Dynamics::Dem(Default::default()),
+            };
+            if matches!(p.pack.target, Target::Pressure { .. }) {
+                anyhow::bail!(
+                    "--prep-dynamics dem is the paper's route at a fixed wall radius: give --r-out (the pressure search relaxes with FIRE)"
+                );
+            }
+        }
     }
     if let Some(t) = args.inertial_time {
         let mut ip = p.inertial.unwrap_or_default();

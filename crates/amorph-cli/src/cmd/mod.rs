@@ -3,6 +3,7 @@
 pub mod common;
 pub mod convert;
 pub mod cycle;
+pub mod dynamics;
 pub mod eval;
 pub mod fit;
 pub mod pack;

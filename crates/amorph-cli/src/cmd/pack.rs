@@ -115,7 +115,7 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
     common::write(&args.output, format, &packing.config, &meta)?;
     if !args.quiet {
         let o = &packing.observables;
-        let steps: u64 = packing.relaxations.iter().map(|r| r.fire.steps).sum();
+        let steps: u64 = packing.relaxations.iter().map(|r| r.steps()).sum();
         eprintln!(
             "packed N = {}, r_out = {:.6}, Φ = {:.6}, P = {:.6e}, E = {:.6e}, F_max = {:.3e}; {} relaxations, {} FIRE steps, {:.2} s wall; wrote {} ({})",
             o.n,

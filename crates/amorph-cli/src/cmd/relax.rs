@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use amorph_contact::observe;
 use amorph_io::{Metadata, TOOL_VERSION};
-use amorph_packing::relax_with;
+use amorph_packing::{Dynamics, relax_dynamics};
 use anyhow::Context;
 
 use super::common::{self, FormatArg, ProgressSink, WallReffArg};
@@ -36,6 +36,9 @@ pub struct RelaxArgs {
     /// Effective radius at the outer wall [default: the file's, else flat].
     #[arg(long, value_enum)]
     pub wall_reff: Option<WallReffArg>,
+    /// The relaxation: FIRE (default) or damped dynamics (`--dynamics dem`).
+    #[command(flatten)]
+    pub dynamics: super::dynamics::DynamicsArgs,
     /// No progress output and no summary.
     #[arg(short, long)]
     pub quiet: bool,
@@ -44,6 +47,7 @@ pub struct RelaxArgs {
 /// Run `amorph relax`.
 pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
+    let dynamics = args.dynamics.apply(Dynamics::Fire)?;
     let loaded = common::load(&args.input, args.r_out)?;
     let contact = common::contact_params(loaded.meta.as_ref(), args.wall_reff);
     let fire = common::fire_params(args.f_tol, args.max_steps);
@@ -52,9 +56,10 @@ pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
     let (before, _) =
         observe(&cfg, contact).with_context(|| format!("evaluating {}", args.input.display()))?;
     let mut progress = ProgressSink::new(args.quiet);
-    let report = relax_with(&mut cfg, contact, &fire, "relax", &mut |p| {
+    let report = relax_dynamics(&mut cfg, contact, &fire, &dynamics, "relax", &mut |p| {
         progress.update(p)
-    });
+    })
+    .map(|(r, _)| r);
     progress.finish();
     let report = report.map_err(|e| {
         anyhow::anyhow!(
@@ -78,15 +83,20 @@ pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
     common::write(&args.output, format, &cfg, &meta)?;
     if !args.quiet {
         eprintln!(
-            "relaxed N = {}: F_max {:.3e} -> {:.3e}, E {:.6e} -> {:.6e}, P = {:.6e}, Φ = {:.6}; {} FIRE steps, {:.2} s wall; wrote {} ({})",
+            "relaxed N = {} with {}: F_max {:.3e} -> {:.3e}, E {:.6e} -> {:.6e}, P = {:.6e}, Φ = {:.6}; {} steps{}, {:.2} s wall; wrote {} ({})",
             after.n,
+            super::dynamics::describe(&dynamics),
             before.f_max,
             after.f_max,
             before.energy,
             after.energy,
             after.pressure,
             after.phi,
-            report.fire.steps,
+            report.steps(),
+            report.dem.map_or(String::new(), |d| format!(
+                " (damped: {} steps, kinetic energy at stop {:.3e}, dissipated {:.6e} by dashpots + {:.6e} viscous)",
+                d.steps, d.kinetic_energy, d.dissipated_normal, d.dissipated_viscous
+            )),
             t0.elapsed().as_secs_f64(),
             args.output.display(),
             common::format_name(format)

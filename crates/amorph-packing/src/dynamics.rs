@@ -1,0 +1,143 @@
+//! The choice of relaxation: FIRE, the paper's damped dynamics, or damped dynamics that
+//! hands off to FIRE.
+
+use amorph_contact::{Config, ContactParams};
+use amorph_dynamics::{Dem, DemParams, ForceMeasure, Stop};
+use amorph_fire::FireParams;
+use serde::{Deserialize, Serialize};
+
+use crate::PackingError;
+use crate::relax::{Progress, RelaxReport, relax_with};
+
+/// How a configuration is brought to mechanical equilibrium (F_max < f_tol).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum Dynamics {
+    /// The FIRE 2.0 minimiser (fast; not a physical trajectory).
+    #[default]
+    Fire,
+    /// Damped Newtonian dynamics as LAMMPS's DEM runs it (amorph-dynamics), optionally
+    /// handing off to FIRE once the motion has died down.
+    Dem(DemRelax),
+}
+
+/// Damped dynamics as a relaxation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DemRelax {
+    /// Time step and damping.
+    pub params: DemParams,
+    /// Which F_max stops the relaxation (default the elastic force; see amorph-dynamics).
+    pub stop_on: ForceMeasure,
+    /// If set, FIRE finishes the relaxation once this holds.
+    pub handoff: Option<Handoff>,
+    /// Step budget of the damped dynamics (0: the default, 2·10⁷).
+    pub max_steps: u64,
+}
+
+/// When damped dynamics hands off to FIRE: both the elastic F_max and the kinetic energy
+/// per disk are below these, or (if `after_steps` > 0) after that many steps, whichever
+/// comes first. The physical trajectory decides which basin the packing
+/// ends in; FIRE then only descends the last decades of force inside it. Whether the
+/// result depends on the hand-off point is a measured question (docs/results.md).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Handoff {
+    /// Elastic F_max bound. Default 10⁻³.
+    pub f_max: f64,
+    /// Kinetic-energy-per-disk bound. Default 10⁻⁸.
+    pub kinetic_per_disk: f64,
+    /// Hand off after this many steps even if the motion has not died down (0: never;
+    /// the default). For dampings that do not bring a packing near jamming to rest
+    /// (contact damping alone), this makes the physical trajectory decide the first
+    /// stretch of the relaxation and FIRE the rest; the kinetic energy at the hand-off
+    /// is reported.
+    pub after_steps: u64,
+}
+
+impl Default for Handoff {
+    fn default() -> Self {
+        Handoff {
+            f_max: 1e-3,
+            kinetic_per_disk: 1e-8,
+            after_steps: 0,
+        }
+    }
+}
+
+/// Per disk, the energy removed by [dashpots, viscous damping] during a relaxation.
+pub type DissipationPerDisk = Vec<[f64; 2]>;
+
+/// Relax `cfg` in place with `dynamics` to F_max < `fire.f_tol`, from rest. Returns the
+/// report and, for damped dynamics, the per-disk dissipation tallies.
+pub fn relax_dynamics(
+    cfg: &mut Config,
+    contact: ContactParams,
+    fire: &FireParams,
+    dynamics: &Dynamics,
+    stage: &str,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
+    let d = match dynamics {
+        Dynamics::Fire => return Ok((relax_with(cfg, contact, fire, stage, progress)?, None)),
+        Dynamics::Dem(d) => d,
+    };
+    let dem_err = |e| PackingError::Dynamics {
+        stage: stage.to_string(),
+        error: e,
+    };
+    let mut dem = Dem::new(cfg, contact, d.params).map_err(dem_err)?;
+    let max_steps = if d.max_steps == 0 {
+        Stop::default().max_steps
+    } else {
+        d.max_steps
+    };
+    let stop = match d.handoff {
+        Some(h) => Stop {
+            f_tol: h.f_max.max(fire.f_tol),
+            force: ForceMeasure::Elastic,
+            kinetic_per_disk: h.kinetic_per_disk,
+            max_steps: if h.after_steps > 0 {
+                h.after_steps.min(max_steps)
+            } else {
+                max_steps
+            },
+        },
+        None => Stop {
+            f_tol: fire.f_tol,
+            force: d.stop_on,
+            kinetic_per_disk: f64::INFINITY,
+            max_steps,
+        },
+    };
+    let timed_handoff = d.handoff.is_some_and(|h| h.after_steps > 0);
+    let result = dem.relax(cfg, &stop, &mut |p| {
+        if p.step % 10_000 == 0 {
+            progress(&Progress {
+                stage,
+                step: p.step,
+                energy: p.energy,
+                f_max: p.f_max,
+            });
+        }
+    });
+    let rep = match result {
+        Ok(r) => r,
+        // a timed hand-off: the budget was the hand-off point
+        Err(amorph_dynamics::DynamicsError::NotConverged { report }) if timed_handoff => report,
+        Err(e) => return Err(dem_err(e)),
+    };
+    let tally = dem.dissipation_per_disk().to_vec();
+    let mut report = RelaxReport {
+        fire: None,
+        dem: Some(rep),
+        list_builds: rep.list_builds,
+        seconds: rep.seconds,
+    };
+    if d.handoff.is_some() {
+        let f = relax_with(cfg, contact, fire, stage, progress)?;
+        report.fire = f.fire;
+        report.list_builds += f.list_builds;
+        report.seconds += f.seconds;
+    }
+    Ok((report, Some(tally)))
+}

@@ -1,0 +1,397 @@
+//! `cargo xtask protocol`: what the relaxation protocol does to the cycle.
+//!
+//! Groups of protocols (FIRE, quasi-static FIRE, damped dynamics with contact damping
+//! γ_n from under- to overdamped, viscous damping γ_v, the research line's γ_n = 500 +
+//! γ_v = 0.9) each run the same cycle on the same prepared packings (one per seed, FIRE
+//! with the pressure search; the prepared stage is shared between groups). Per group and
+//! ε it reports mean ± standard error over seeds of ΔE %, ΔP %, P_f, κe, κo, χ²/dof,
+//! (ΔE/A)/(κo² I), how often E_1 < E_b, and the fraction of disks that rearranged
+//! (|X_f − X_b| > 0.1 R1). Writes `target/paper/protocol.{md,csv}` and
+//! `target/paper/protocol-runs.csv` (one line per run); resumable (finished runs are
+//! read back, interrupted ones resume from their checkpoints).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use amorph_cycle::{CycleParams, CycleResults, run_cycle};
+use amorph_packing::{DemParams, DemRelax, Dynamics, Handoff, PackParams, Target};
+use anyhow::Context;
+
+/// Arguments of `cargo xtask protocol`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ProtocolArgs {
+    /// Paper size (N = 80,000) instead of the reduced default (N = 10,000).
+    #[arg(long)]
+    full: bool,
+    /// Number of disks (overrides the default).
+    #[arg(long)]
+    n: Option<usize>,
+    /// Seeds 1..=S.
+    #[arg(long, default_value_t = 6)]
+    seeds: u64,
+    /// Inflations ε.
+    #[arg(long, value_delimiter = ',', default_value = "0.05,0.25")]
+    inflations: Vec<f64>,
+    /// Target pressure of the preparation.
+    #[arg(long, default_value_t = 0.41)]
+    pressure: f64,
+    /// Run only these groups (names as in the table); default: all but fire-qs100.
+    #[arg(long, value_delimiter = ',')]
+    groups: Option<Vec<String>>,
+}
+
+/// One protocol: a name, what it is, and how it changes the cycle's parameters.
+struct Group {
+    name: &'static str,
+    what: String,
+    dynamics: Dynamics,
+    substeps: usize,
+}
+
+fn dem(dt: f64, gamma_n: f64, gamma_viscous: f64, handoff: Handoff) -> Dynamics {
+    Dynamics::Dem(DemRelax {
+        params: DemParams {
+            dt,
+            gamma_n,
+            gamma_viscous,
+            limit_damping: false,
+        },
+        handoff: Some(handoff),
+        ..DemRelax::default()
+    })
+}
+
+fn groups() -> Vec<Group> {
+    let quiet = Handoff::default();
+    // contact damping alone does not bring a packing near jamming to rest (measured with
+    // LAMMPS): the trajectory runs for 10⁵ steps, then FIRE finishes
+    let timed = Handoff {
+        after_steps: 100_000,
+        ..Handoff::default()
+    };
+    let mut g = vec![
+        Group {
+            name: "fire",
+            what: "FIRE, instantaneous radius change".into(),
+            dynamics: Dynamics::Fire,
+            substeps: 1,
+        },
+        Group {
+            name: "fire-qs10",
+            what: "FIRE, 10 relaxed sub-steps".into(),
+            dynamics: Dynamics::Fire,
+            substeps: 10,
+        },
+        Group {
+            name: "fire-qs100",
+            what: "FIRE, 100 relaxed sub-steps".into(),
+            dynamics: Dynamics::Fire,
+            substeps: 100,
+        },
+    ];
+    for (name, gn, dt) in [
+        ("dem-gn50", 50.0, 5e-4),
+        ("dem-gn500", 500.0, 5e-4),
+        ("dem-gn5000", 5000.0, 5e-4),
+        ("dem-gn50000", 50000.0, 1e-4),
+    ] {
+        g.push(Group {
+            name,
+            what: format!(
+                "γ_n = {gn}, dt = {dt:e}, 10⁵ steps (or rest: F_max < 10⁻³, KE/N < 10⁻⁸), then FIRE"
+            ),
+            dynamics: dem(dt, gn, 0.0, timed),
+            substeps: 1,
+        });
+    }
+    for (name, gv) in [("visc-0.1", 0.1), ("visc-1", 1.0), ("visc-10", 10.0)] {
+        g.push(Group {
+            name,
+            what: format!(
+                "γ_v = {gv} only, dt = 5e-4, to rest (F_max < 10⁻³, KE/N < 10⁻⁸), then FIRE"
+            ),
+            dynamics: dem(5e-4, 0.0, gv, quiet),
+            substeps: 1,
+        });
+    }
+    g.push(Group {
+        name: "research",
+        what: "research line: γ_n = 500 + γ_v = 0.9, dt = 1e-4 (theirs 1e-5), to rest, then FIRE"
+            .into(),
+        dynamics: dem(1e-4, 500.0, 0.9, quiet),
+        substeps: 1,
+    });
+    g
+}
+
+/// One run's numbers for the tables.
+#[derive(Clone, Debug)]
+struct RunRow {
+    group: String,
+    seed: u64,
+    eps: f64,
+    delta_e_percent: f64,
+    delta_p_percent: f64,
+    e_b: f64,
+    e_1: f64,
+    p_f: f64,
+    kappa_e: f64,
+    kappa_o: f64,
+    chi2_dof: f64,
+    ratio: f64,
+    rearranged: f64,
+    dem_steps: u64,
+    fire_steps: u64,
+    dissipated: f64,
+    seconds: f64,
+}
+
+fn fraction_rearranged(dir: &Path, eps: f64, r1: f64) -> anyhow::Result<f64> {
+    let b = amorph_io::read_config(&dir.join("configs/prepared.cbor"))?.config;
+    let f = amorph_io::read_config(&dir.join(format!("configs/eps-{eps:.4}-final.cbor")))?.config;
+    let moved = b
+        .pos
+        .iter()
+        .zip(&f.pos)
+        .filter(|(a, c)| (**a - **c).length() > 0.1 * r1)
+        .count();
+    Ok(moved as f64 / b.n() as f64)
+}
+
+fn mean_se(v: &[f64]) -> (f64, f64, usize) {
+    let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN, 0);
+    }
+    let m = v.iter().sum::<f64>() / n as f64;
+    if n == 1 {
+        return (m, f64::NAN, 1);
+    }
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (m, (var / n as f64).sqrt(), n)
+}
+
+fn fmt_ms(v: &[f64], prec: usize) -> String {
+    let (m, se, n) = mean_se(v);
+    if n == 0 {
+        "–".into()
+    } else if n == 1 {
+        format!("{m:.prec$}")
+    } else {
+        format!("{m:.prec$} ± {se:.prec$}")
+    }
+}
+
+/// Run the study.
+pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
+    let n = args.n.unwrap_or(if args.full { 80_000 } else { 10_000 });
+    let all = groups();
+    let chosen: Vec<&Group> = match &args.groups {
+        Some(names) => {
+            for nm in names {
+                if !all.iter().any(|g| g.name == nm) {
+                    anyhow::bail!(
+                        "unknown group {nm:?}; groups: {}",
+                        all.iter().map(|g| g.name).collect::<Vec<_>>().join(", ")
+                    );
+                }
+            }
+            all.iter()
+                .filter(|g| names.iter().any(|n| n == g.name))
+                .collect()
+        }
+        None => all.iter().filter(|g| g.name != "fire-qs100").collect(),
+    };
+    let base: PathBuf = crate::root().join(format!("target/protocol/n{n}-p{}", args.pressure));
+    let out = crate::root().join("target/paper");
+    std::fs::create_dir_all(&out)?;
+    let mut rows: Vec<RunRow> = Vec::new();
+    for seed in 1..=args.seeds {
+        let pack = PackParams {
+            n,
+            seed,
+            target: Target::Pressure {
+                p: args.pressure,
+                rel_tol: 0.01,
+            },
+            ..PackParams::default()
+        };
+        let shared = base.join(format!("prepared-seed-{seed}"));
+        for g in &chosen {
+            let params = CycleParams {
+                pack: pack.clone(),
+                inflations: args.inflations.clone(),
+                substeps: g.substeps,
+                dynamics: g.dynamics,
+                ..CycleParams::default()
+            };
+            let dir = base.join(g.name).join(format!("seed-{seed}"));
+            let t0 = Instant::now();
+            let res: CycleResults = if dir.join("results.json").exists() {
+                serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?
+            } else {
+                // share the prepared packing of this seed between the groups
+                let ck = shared.join("checkpoints/prepared.cbor");
+                if ck.exists() && !dir.join("checkpoints/prepared.cbor").exists() {
+                    std::fs::create_dir_all(dir.join("checkpoints"))?;
+                    std::fs::copy(&ck, dir.join("checkpoints/prepared.cbor"))?;
+                }
+                let resume = dir.join("checkpoints").exists();
+                eprintln!("protocol: {} seed {seed} (N = {n}) ...", g.name);
+                let res = run_cycle(&params, &dir, resume, &mut |_| {
+                    std::ops::ControlFlow::Continue(())
+                })
+                .with_context(|| format!("{} seed {seed}", g.name))?;
+                if !ck.exists() {
+                    std::fs::create_dir_all(shared.join("checkpoints"))?;
+                    std::fs::copy(dir.join("checkpoints/prepared.cbor"), &ck)?;
+                }
+                res
+            };
+            let secs = t0.elapsed().as_secs_f64();
+            for r in &res.rows {
+                let rr = RunRow {
+                    group: g.name.to_string(),
+                    seed,
+                    eps: r.inflation,
+                    delta_e_percent: r.delta_e_percent,
+                    delta_p_percent: 100.0 * (r.p_b - r.p_f) / r.p_b,
+                    e_b: r.e_b,
+                    e_1: r.e_1,
+                    p_f: r.p_f,
+                    kappa_e: r.kappa_e,
+                    kappa_o: r.kappa_o,
+                    chi2_dof: r.chi2_dof,
+                    ratio: r.ratio,
+                    rearranged: fraction_rearranged(&dir, r.inflation, pack.radii.0)?,
+                    dem_steps: r.dem_steps.iter().sum(),
+                    fire_steps: r.fire_steps.iter().sum(),
+                    dissipated: r.dissipated_normal.iter().sum::<f64>()
+                        + r.dissipated_viscous.iter().sum::<f64>(),
+                    seconds: secs,
+                };
+                eprintln!(
+                    "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, {secs:.0} s",
+                    g.name,
+                    rr.eps,
+                    rr.delta_e_percent,
+                    rr.delta_p_percent,
+                    rr.kappa_o,
+                    rr.rearranged,
+                    rr.dem_steps,
+                    rr.fire_steps
+                );
+                rows.push(rr);
+            }
+            write_tables(&out, n, args, &chosen, &rows)?;
+        }
+    }
+    println!("{}", std::fs::read_to_string(out.join("protocol.md"))?);
+    Ok(())
+}
+
+fn write_tables(
+    out: &Path,
+    n: usize,
+    args: &ProtocolArgs,
+    chosen: &[&Group],
+    rows: &[RunRow],
+) -> anyhow::Result<()> {
+    let mut runs = String::from(
+        "group,seed,inflation,delta_e_percent,delta_p_percent,e_b,e_1,p_f,kappa_e,kappa_o,chi2_dof,ratio,rearranged_fraction,dem_steps,fire_steps,dissipated,seconds\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            runs,
+            "{},{},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{:?},{:.1}",
+            r.group,
+            r.seed,
+            r.eps,
+            r.delta_e_percent,
+            r.delta_p_percent,
+            r.e_b,
+            r.e_1,
+            r.p_f,
+            r.kappa_e,
+            r.kappa_o,
+            r.chi2_dof,
+            r.ratio,
+            r.rearranged,
+            r.dem_steps,
+            r.fire_steps,
+            r.dissipated,
+            r.seconds
+        );
+    }
+    amorph_io::write_atomic(&out.join("protocol-runs.csv"), runs.as_bytes())?;
+    let mut md = format!(
+        "# Protocol study: N = {n}, P = {}, mean ± standard error over seeds\n\n",
+        args.pressure
+    );
+    md.push_str("| group | ε | seeds | ΔE % | ΔP % | P_f | κe | κo | χ²/dof | (ΔE/A)/(κo² I) | E_1 < E_b | rearranged fraction | steps (DEM + FIRE) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut csv = String::from(
+        "group,inflation,seeds,delta_e_percent_mean,delta_e_percent_se,delta_p_percent_mean,delta_p_percent_se,p_f_mean,p_f_se,kappa_e_mean,kappa_e_se,kappa_o_mean,kappa_o_se,chi2_dof_mean,chi2_dof_se,ratio_mean,ratio_se,e1_below_eb,rearranged_mean,rearranged_se\n",
+    );
+    for g in chosen {
+        for &eps in &args.inflations {
+            let sel: Vec<&RunRow> = rows
+                .iter()
+                .filter(|r| r.group == g.name && r.eps == eps)
+                .collect();
+            if sel.is_empty() {
+                continue;
+            }
+            let col = |f: fn(&RunRow) -> f64| sel.iter().map(|r| f(r)).collect::<Vec<f64>>();
+            let below = sel.iter().filter(|r| r.e_1 < r.e_b).count();
+            let steps = sel
+                .iter()
+                .map(|r| (r.dem_steps + r.fire_steps) as f64)
+                .sum::<f64>()
+                / sel.len() as f64;
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {}/{} | {} | {:.0} |",
+                g.name,
+                eps,
+                sel.len(),
+                fmt_ms(&col(|r| r.delta_e_percent), 2),
+                fmt_ms(&col(|r| r.delta_p_percent), 2),
+                fmt_ms(&col(|r| r.p_f), 4),
+                fmt_ms(&col(|r| r.kappa_e), 3),
+                fmt_ms(&col(|r| r.kappa_o), 3),
+                fmt_ms(&col(|r| r.chi2_dof), 2),
+                fmt_ms(&col(|r| r.ratio), 2),
+                below,
+                sel.len(),
+                fmt_ms(&col(|r| r.rearranged), 3),
+                steps
+            );
+            let mut line = format!("{},{eps},{}", g.name, sel.len());
+            for f in [
+                (|r: &RunRow| r.delta_e_percent) as fn(&RunRow) -> f64,
+                |r| r.delta_p_percent,
+                |r| r.p_f,
+                |r| r.kappa_e,
+                |r| r.kappa_o,
+                |r| r.chi2_dof,
+                |r| r.ratio,
+            ] {
+                let (m, se, _) = mean_se(&col(f));
+                let _ = write!(line, ",{m:?},{se:?}");
+            }
+            let (m, se, _) = mean_se(&col(|r| r.rearranged));
+            let _ = writeln!(line, ",{below},{m:?},{se:?}");
+            csv.push_str(&line);
+        }
+    }
+    md.push_str("\nGroups:\n");
+    for g in chosen {
+        let _ = writeln!(md, "- `{}`: {}", g.name, g.what);
+    }
+    md.push_str("\nRearranged fraction: disks with |X_f − X_b| > 0.1 R1 = 0.045. The paper: ΔE 7.9–21.6 % with ΔP 7.3–21.5 % at P = 0.41; ΔE/E_b ~ 10⁻⁵ at P = 30.\n");
+    amorph_io::write_atomic(&out.join("protocol.md"), md.as_bytes())?;
+    amorph_io::write_atomic(&out.join("protocol.csv"), csv.as_bytes())?;
+    Ok(())
+}
