@@ -12,10 +12,10 @@ use std::sync::OnceLock;
 
 use amorph_contact::{Config, observe};
 use amorph_continuum::Solution;
-use amorph_io::read_config;
 use amorph_cycle::{
     CycleError, CycleEvent, CycleParams, CycleResults, Fields, Row, rattler_mask, run_cycle,
 };
+use amorph_io::read_config;
 use amorph_packing::{PackParams, Target};
 
 const N: usize = 600;

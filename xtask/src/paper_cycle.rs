@@ -9,7 +9,9 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use amorph_continuum::Profile;
 use amorph_cycle::{CycleEvent, CycleParams, CycleResults, Row, run_cycle};
+use amorph_io::FitCurves;
 use amorph_packing::{Progress, Target};
 use anyhow::Context;
 
@@ -77,33 +79,38 @@ fn run(params: &CycleParams, dir: &Path, fresh: bool) -> anyhow::Result<(CycleRe
     Ok((res, t0.elapsed().as_secs_f64()))
 }
 
-fn read_csv(path: &Path) -> anyhow::Result<Vec<Vec<f64>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|x| x.trim().parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect())
+/// A run's profile CSV, through amorph-io (the format's one owner).
+fn read_profile(path: &Path) -> anyhow::Result<Profile> {
+    Ok(amorph_io::read_profile_csv(path)?)
 }
 
-fn col(rows: &[Vec<f64>], k: usize) -> Vec<f64> {
-    rows.iter().map(|r| r[k]).collect()
+/// A run's fit-curve CSV, through amorph-io.
+fn read_fit(path: &Path) -> anyhow::Result<FitCurves> {
+    Ok(amorph_io::read_fit_curves_csv(path)?)
+}
+
+/// The bins of a profile holding more than one disk.
+fn well_filled(p: &Profile) -> Profile {
+    let keep: Vec<usize> = (0..p.len()).filter(|&k| p.count[k] > 1).collect();
+    let pick = |v: &[f64]| keep.iter().map(|&k| v[k]).collect::<Vec<f64>>();
+    Profile {
+        r: pick(&p.r),
+        d_r: pick(&p.d_r),
+        d_theta: pick(&p.d_theta),
+        err_r: pick(&p.err_r),
+        err_theta: pick(&p.err_theta),
+        count: keep.iter().map(|&k| p.count[k]).collect(),
+    }
 }
 
 /// d_r and d_θ panels for one inflation: measured legs and fitted curves (paper Figs 2–4).
 fn profile_panels(dir: &Path, row: &Row) -> anyhow::Result<Vec<Panel>> {
     let tag = format!("eps-{:.4}", row.inflation);
-    let p1 = read_csv(&dir.join("profiles").join(format!("{tag}-inflation.csv")))?;
-    let p2 = read_csv(&dir.join("profiles").join(format!("{tag}-deflation.csv")))?;
-    let fit = read_csv(&dir.join("profiles").join(format!("{tag}-fit.csv")))?;
-    let keep = |p: &[Vec<f64>]| p.iter().filter(|r| r[5] > 1.0).cloned().collect::<Vec<_>>();
-    let (p1, p2) = (keep(&p1), keep(&p2));
-    let neg = |v: Vec<f64>| v.into_iter().map(|x| -x).collect::<Vec<f64>>();
+    let p1 = read_profile(&dir.join("profiles").join(format!("{tag}-inflation.csv")))?;
+    let p2 = read_profile(&dir.join("profiles").join(format!("{tag}-deflation.csv")))?;
+    let fit = read_fit(&dir.join("profiles").join(format!("{tag}-fit.csv")))?;
+    let (p1, p2) = (well_filled(&p1), well_filled(&p2));
+    let neg = |v: &[f64]| v.iter().map(|x| -x).collect::<Vec<f64>>();
     let title = format!(
         "ε = {:.0} %: κe = {:.3}, κo = {:.3}, s = {}",
         100.0 * row.inflation,
@@ -116,12 +123,22 @@ fn profile_panels(dir: &Path, row: &Row) -> anyhow::Result<Vec<Panel>> {
         x_label: "r".into(),
         y_label: "d_r".into(),
         points: vec![
-            Series::with_err("inflation d1", col(&p1, 0), col(&p1, 1), col(&p1, 3)),
-            Series::with_err("deflation −d2", col(&p2, 0), neg(col(&p2, 1)), col(&p2, 3)),
+            Series::with_err(
+                "inflation d1",
+                p1.r.clone(),
+                p1.d_r.clone(),
+                p1.err_r.clone(),
+            ),
+            Series::with_err(
+                "deflation −d2",
+                p2.r.clone(),
+                neg(&p2.d_r),
+                p2.err_r.clone(),
+            ),
         ],
         lines: vec![
-            Series::new("screened fit", col(&fit, 0), col(&fit, 1)),
-            Series::new("elastic, Eq. 2", col(&fit, 0), col(&fit, 5)),
+            Series::new("screened fit", fit.r.clone(), fit.d1_r.clone()),
+            Series::new("elastic, Eq. 2", fit.r.clone(), fit.d_r_elastic.clone()),
         ],
     };
     let dt = Panel {
@@ -129,10 +146,24 @@ fn profile_panels(dir: &Path, row: &Row) -> anyhow::Result<Vec<Panel>> {
         x_label: "r".into(),
         y_label: "d_θ".into(),
         points: vec![
-            Series::with_err("inflation d1", col(&p1, 0), col(&p1, 2), col(&p1, 4)),
-            Series::with_err("deflation −d2", col(&p2, 0), neg(col(&p2, 2)), col(&p2, 4)),
+            Series::with_err(
+                "inflation d1",
+                p1.r.clone(),
+                p1.d_theta.clone(),
+                p1.err_theta.clone(),
+            ),
+            Series::with_err(
+                "deflation −d2",
+                p2.r.clone(),
+                neg(&p2.d_theta),
+                p2.err_theta.clone(),
+            ),
         ],
-        lines: vec![Series::new("screened fit", col(&fit, 0), col(&fit, 2))],
+        lines: vec![Series::new(
+            "screened fit",
+            fit.r.clone(),
+            fit.d1_theta.clone(),
+        )],
     };
     Ok(vec![dr, dt])
 }
@@ -292,8 +323,10 @@ pub fn elastic(args: &PaperArgs) -> anyhow::Result<()> {
     );
     let (res, secs) = run(&params, &dir, args.fresh)?;
     let row = &res.rows[0];
-    let p1 = read_csv(&dir.join("profiles/eps-0.2500-inflation.csv"))?;
-    let fit = read_csv(&dir.join("profiles/eps-0.2500-fit.csv"))?;
+    let p1 = well_filled(&read_profile(
+        &dir.join("profiles/eps-0.2500-inflation.csv"),
+    )?);
+    let fit = read_fit(&dir.join("profiles/eps-0.2500-fit.csv"))?;
     // deviation of the measured d_r from Eq. 2 at the bins' radii, relative to d0
     let d0 = 0.25 * res.prepared.r_in;
     let geom = amorph_continuum::Geometry {
@@ -301,12 +334,10 @@ pub fn elastic(args: &PaperArgs) -> anyhow::Result<()> {
         r_out: res.prepared.r_out,
         d0,
     };
-    let used: Vec<&Vec<f64>> = p1.iter().filter(|r| r[5] > 1.0).collect();
-    let rms = (used
-        .iter()
-        .map(|r| (r[1] - amorph_continuum::elastic_d_r(&geom, r[0])).powi(2))
+    let rms = ((0..p1.len())
+        .map(|k| (p1.d_r[k] - amorph_continuum::elastic_d_r(&geom, p1.r[k])).powi(2))
         .sum::<f64>()
-        / used.len() as f64)
+        / p1.len() as f64)
         .sqrt();
     let mut md = String::new();
     writeln!(md, "# Elastic check: P = 30, ε = 25 % (paper Fig. 1)\n")?;

@@ -476,6 +476,61 @@ fn bad_files_are_named() {
     // an output format that cannot be told from the extension
     let d = scratch("bad_files");
     let p = pack_phi(&d, &[]);
-    let err = fails(&["convert", s(&p), s(&d.join("x.xyz"))]);
+    let err = fails(&["convert", s(&p), s(&d.join("x.txt"))]);
     assert!(err.contains("--to"), "{err}");
+}
+
+#[test]
+fn convert_writes_xyz_and_standard_output() {
+    let d = scratch("outputs");
+    let p = pack_phi(&d, &[]);
+    let cfg = io::read_config(&p).unwrap().config;
+    // `.xyz` picks extended XYZ
+    let x = d.join("p.xyz");
+    ok(&["convert", s(&p), s(&x)]);
+    let text = std::fs::read_to_string(&x).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some((cfg.n() + 1).to_string().as_str()));
+    let header = lines.next().unwrap();
+    assert!(
+        header.contains("Properties=species:S:1:pos:R:3:radius:R:1"),
+        "{header}"
+    );
+    assert_eq!(lines.count(), cfg.n() + 1);
+    // `-` is standard output: LAMMPS text, byte for byte what the file would hold
+    let o = ok(&["convert", s(&p), "-", "--to", "lammps"]);
+    assert_eq!(o.stdout, io::format_lammps_data(&cfg).into_bytes());
+    assert!(!d.join("-").exists(), "`-` is not a file name");
+    // binary CBOR to a pipe (not a terminal) is allowed and reads back
+    let o = ok(&["convert", s(&p), "-", "--to", "cbor"]);
+    let back = io::decode_config(&o.stdout, Path::new("stdout")).unwrap();
+    assert_eq!(back.config, cfg);
+    // `-` without --to: the format cannot be told
+    let err = fails(&["convert", s(&p), "-"]);
+    assert!(err.contains("--to"), "{err}");
+}
+
+#[cfg(unix)]
+#[test]
+fn convert_into_a_fifo_writes_through() {
+    use std::os::unix::fs::FileTypeExt;
+    let d = scratch("fifo");
+    let p = pack_phi(&d, &[]);
+    let fifo = d.join("pipe.data");
+    assert!(
+        Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(&fifo).unwrap())
+    };
+    ok(&["convert", s(&p), s(&fifo)]);
+    let got = reader.join().unwrap();
+    let cfg = io::read_config(&p).unwrap().config;
+    assert_eq!(got, io::format_lammps_data(&cfg).into_bytes());
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
 }

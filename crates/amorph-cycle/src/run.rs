@@ -787,14 +787,7 @@ fn write_dissipation(path: &Path, cfg: &Config, t: &[[f64; 2]]) -> Result<(), Cy
 }
 
 fn write_profile(path: &Path, p: &Profile) -> Result<(), CycleError> {
-    let mut s = String::from("r,d_r,d_theta,err_r,err_theta,count\n");
-    for k in 0..p.r.len() {
-        s.push_str(&format!(
-            "{:?},{:?},{:?},{:?},{:?},{}\n",
-            p.r[k], p.d_r[k], p.d_theta[k], p.err_r[k], p.err_theta[k], p.count[k]
-        ));
-    }
-    io::write_atomic(path, s.as_bytes())?;
+    io::write_profile_csv(path, p)?;
     Ok(())
 }
 
@@ -804,17 +797,19 @@ fn write_fit_curves(
     s1: Option<&Solution>,
     s2: Option<&Solution>,
 ) -> Result<(), CycleError> {
-    let mut s = String::from("r,d1_r_fit,d1_theta_fit,d2_r_fit,d2_theta_fit,d_r_elastic\n");
+    let mut c = io::FitCurves::default();
     let n = 200;
     for k in 0..=n {
         let r = geom.r_in + (geom.r_out - geom.r_in) * k as f64 / n as f64;
         let (a, b) = s1.map_or((f64::NAN, f64::NAN), |s| s.displacement(r));
-        let (c, d) = s2.map_or((f64::NAN, f64::NAN), |s| s.displacement(r));
-        s.push_str(&format!(
-            "{r:?},{a:?},{b:?},{c:?},{d:?},{:?}\n",
-            elastic_d_r(geom, r)
-        ));
+        let (d, e) = s2.map_or((f64::NAN, f64::NAN), |s| s.displacement(r));
+        c.r.push(r);
+        c.d1_r.push(a);
+        c.d1_theta.push(b);
+        c.d2_r.push(d);
+        c.d2_theta.push(e);
+        c.d_r_elastic.push(elastic_d_r(geom, r));
     }
-    io::write_atomic(path, s.as_bytes())?;
+    io::write_fit_curves_csv(path, &c)?;
     Ok(())
 }

@@ -1,7 +1,8 @@
-//! Atomic writes: temporary file, fsync, rename, fsync of the directory.
+//! Writing files: atomically for regular files (temporary file, fsync, rename, fsync of
+//! the directory), through for FIFOs and character devices, `-` for standard output.
 
 use std::fs;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -9,10 +10,108 @@ use crate::error::{IoError, io_err};
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
-/// Write `bytes` to `path` atomically: a temporary file in the same directory, fsync,
-/// rename over `path`, fsync of the directory. On error the temporary file is removed and
-/// `path` is untouched.
+/// Where the bytes for a path go.
+enum Destination {
+    /// A regular file (or none yet): replaced atomically. The path has symbolic links
+    /// resolved, so a link to a file keeps being a link and the file it names is replaced.
+    Replace(PathBuf),
+    /// A FIFO or a character device (`/dev/stdout`, `/dev/null`, a named pipe): opened and
+    /// written through; there is nothing to rename over and nothing to fsync.
+    Through,
+}
+
+fn destination(path: &Path) -> Result<Destination, IoError> {
+    let meta = match fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Ok(Destination::Replace(path.to_path_buf()));
+        }
+        Err(e) => return Err(io_err("inspect", path)(e)),
+    };
+    let ft = meta.file_type();
+    if ft.is_file() {
+        let is_link = fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
+        let target = if is_link {
+            fs::canonicalize(path).map_err(io_err("resolve the symbolic link", path))?
+        } else {
+            path.to_path_buf()
+        };
+        return Ok(Destination::Replace(target));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_fifo() || ft.is_char_device() {
+            return Ok(Destination::Through);
+        }
+    }
+    let kind = if ft.is_dir() {
+        "directory"
+    } else {
+        "special file (neither a regular file, a FIFO nor a character device)"
+    };
+    Err(IoError::NotWritable {
+        path: path.to_path_buf(),
+        kind,
+    })
+}
+
+/// Write `bytes` to `path` without ever leaving a half-written file or replacing
+/// something that is not a regular file:
+/// - a regular file, or a path that does not exist yet, is written atomically: a
+///   temporary file in the same directory, fsync, rename over `path`, fsync of the
+///   directory; on error the temporary file is removed and `path` is untouched (a
+///   symbolic link to a file stays a link: the file it names is replaced);
+/// - a FIFO or character device (`/dev/stdout`, a named pipe) is opened and written
+///   through;
+/// - a directory or any other special file is an error.
+///
+/// `-` is an ordinary file name here; [`write_output`] gives it its standard-output
+/// meaning.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    match destination(path)? {
+        Destination::Replace(target) => replace_atomically(&target, bytes),
+        Destination::Through => {
+            let mut f = fs::OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map_err(io_err("open", path))?;
+            f.write_all(bytes)
+                .and_then(|()| f.flush())
+                .map_err(io_err("write", path))
+        }
+    }
+}
+
+/// Write the output of a command: `-` is standard output, anything else goes through
+/// [`write_atomic`]. `binary` output (CBOR) is refused on a terminal, where it would only
+/// garble the screen; redirected or piped standard output takes it.
+pub fn write_output(path: &Path, bytes: &[u8], binary: bool) -> Result<(), IoError> {
+    if !is_stdout(path) {
+        return write_atomic(path, bytes);
+    }
+    let stdout = std::io::stdout();
+    check_stdout(binary, stdout.is_terminal())?;
+    let mut out = stdout.lock();
+    out.write_all(bytes)
+        .and_then(|()| out.flush())
+        .map_err(io_err("write", path))
+}
+
+/// True for the path `-`, standard output.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// The rule of [`write_output`] for standard output.
+pub(crate) fn check_stdout(binary: bool, terminal: bool) -> Result<(), IoError> {
+    if binary && terminal {
+        return Err(IoError::BinaryToTerminal);
+    }
+    Ok(())
+}
+
+fn replace_atomically(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let name = path.file_name().ok_or_else(|| IoError::Io {
         action: "write",
         path: path.to_path_buf(),
@@ -62,4 +161,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
 
 pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
     fs::read(path).map_err(io_err("read", path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binary_output_is_refused_on_a_terminal_only() {
+        assert!(matches!(
+            check_stdout(true, true),
+            Err(IoError::BinaryToTerminal)
+        ));
+        assert!(check_stdout(true, false).is_ok());
+        assert!(check_stdout(false, true).is_ok());
+        assert!(check_stdout(false, false).is_ok());
+        assert!(is_stdout(Path::new("-")));
+        assert!(!is_stdout(Path::new("./-")));
+    }
 }

@@ -6,11 +6,13 @@ use std::path::Path;
 use amorph_contact::{Config, ContactParams};
 use amorph_packing::Target;
 use ciborium::Value;
+use glam::DVec2;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::TOOL_VERSION;
-use crate::atomic::{read_bytes, write_atomic};
+use crate::atomic::{read_bytes, write_atomic, write_output};
+use crate::check::{DiskNames, check_config, check_velocities};
 use crate::error::IoError;
 
 /// The `magic` string of an amorph configuration file.
@@ -25,10 +27,147 @@ pub fn to_cbor_bytes<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, IoErro
     Ok(buf)
 }
 
-/// Encode `value` as CBOR and [`write_atomic`] it to `path`. Encoding happens fully in
-/// memory first, so an encoding error never touches the file system.
+/// Encode `value` (a map: a struct) as CBOR with a checksum ([`encode_cbor_checked`]) and
+/// [`write_atomic`] it to `path`. Encoding happens fully in memory first, so an encoding
+/// error never touches the file system.
 pub fn write_cbor_atomic<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), IoError> {
-    write_atomic(path, &to_cbor_bytes(value)?)
+    write_atomic(path, &encode_cbor_checked(value)?)
+}
+
+/// Key of the checksum entry: the last entry of the top-level map of every CBOR file
+/// amorph writes (configurations and checkpoints).
+pub const CHECKSUM_KEY: &str = "crc32";
+
+/// How the checksum entry ends an encoded file: the key (text of 5 bytes) and the head of
+/// its value (bytes of length 4); the last 4 bytes of the file are the CRC-32 (IEEE,
+/// big-endian) of everything before them.
+const TRAILER_HEAD: [u8; 7] = [0x65, b'c', b'r', b'c', b'3', b'2', 0x44];
+const TRAILER_LEN: usize = TRAILER_HEAD.len() + 4;
+
+/// Encode `value` (which must serialise to a map) as CBOR with a checksum entry appended
+/// as the map's last entry: `"crc32"` → 4 bytes, the CRC-32 of every byte of the file
+/// before those 4. Deterministic for a given value.
+pub fn encode_cbor_checked<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, IoError> {
+    let v = Value::serialized(value).map_err(|e| IoError::Encode(e.to_string()))?;
+    let Value::Map(mut entries) = v else {
+        return Err(IoError::Encode(
+            "only a value that serialises to a map can carry a checksum".into(),
+        ));
+    };
+    if entries.iter().any(|(k, _)| is_checksum_key(k)) {
+        return Err(IoError::Encode(format!(
+            "the value already has a {CHECKSUM_KEY:?} field, the name of the checksum entry"
+        )));
+    }
+    entries.push((Value::Text(CHECKSUM_KEY.into()), Value::Bytes(vec![0; 4])));
+    let mut buf = to_cbor_bytes(&Value::Map(entries))?;
+    let n = buf.len();
+    debug_assert_eq!(buf[n - TRAILER_LEN..n - 4], TRAILER_HEAD);
+    let crc = crc32fast::hash(&buf[..n - 4]);
+    buf[n - 4..].copy_from_slice(&crc.to_be_bytes());
+    Ok(buf)
+}
+
+fn is_checksum_key(k: &Value) -> bool {
+    matches!(k, Value::Text(t) if t == CHECKSUM_KEY)
+}
+
+fn damaged(path: &Path, detail: String) -> IoError {
+    IoError::Damaged {
+        path: path.to_path_buf(),
+        detail,
+    }
+}
+
+/// The raw check, before any decoding: a file that ends in a checksum entry must match it.
+/// `true` when it does, `false` when the file does not end in a checksum entry.
+fn raw_checksum_ok(bytes: &[u8], path: &Path) -> Result<bool, IoError> {
+    let n = bytes.len();
+    if n < TRAILER_LEN || bytes[n - TRAILER_LEN..n - 4] != TRAILER_HEAD {
+        return Ok(false);
+    }
+    let stored = u32::from_be_bytes([bytes[n - 4], bytes[n - 3], bytes[n - 2], bytes[n - 1]]);
+    let computed = crc32fast::hash(&bytes[..n - 4]);
+    if stored != computed {
+        return Err(damaged(
+            path,
+            format!("checksum mismatch (stored crc32 {stored:08x}, contents give {computed:08x})"),
+        ));
+    }
+    Ok(true)
+}
+
+/// After decoding: the checksum entry, when the raw check found one, must be the last
+/// entry of the top-level map; without one, the file must be a legacy file (written before
+/// checksums) whose every top-level field is a field of `T`, so that a damaged checksum
+/// key cannot pass a file off as a legacy one.
+fn check_checksum_entry<T: DeserializeOwned>(
+    entries: &[(Value, Value)],
+    raw_ok: bool,
+    path: &Path,
+) -> Result<(), IoError> {
+    let position = entries.iter().position(|(k, _)| is_checksum_key(k));
+    if raw_ok {
+        return match (position, entries.last()) {
+            (Some(p), Some((_, Value::Bytes(b)))) if p + 1 == entries.len() && b.len() == 4 => {
+                Ok(())
+            }
+            _ => Err(damaged(
+                path,
+                "the checksum is not the last entry of the top-level map".into(),
+            )),
+        };
+    }
+    if position.is_some() {
+        return Err(damaged(path, "its checksum entry is damaged".into()));
+    }
+    let Some(fields) = struct_fields::<T>() else {
+        return Err(damaged(path, "it has no checksum".into()));
+    };
+    for (k, _) in entries {
+        match k {
+            Value::Text(t) if fields.contains(&t.as_str()) => {}
+            _ => {
+                return Err(damaged(
+                    path,
+                    format!(
+                        "it has no checksum and an unknown top-level field {k:?} (or it was written by a newer amorph)"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The field names of `T` when it deserialises as a struct (serde's derive passes them
+/// to `deserialize_struct`), else `None`.
+fn struct_fields<T: DeserializeOwned>() -> Option<&'static [&'static str]> {
+    use serde::de::{Error as _, Visitor};
+    struct Grab<'a>(&'a mut Option<&'static [&'static str]>);
+    impl<'de> serde::Deserializer<'de> for Grab<'_> {
+        type Error = serde::de::value::Error;
+        fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+            Err(Self::Error::custom("field names only"))
+        }
+        fn deserialize_struct<V: Visitor<'de>>(
+            self,
+            _name: &'static str,
+            fields: &'static [&'static str],
+            _: V,
+        ) -> Result<V::Value, Self::Error> {
+            *self.0 = Some(fields);
+            Err(Self::Error::custom("field names only"))
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes
+            byte_buf option unit unit_struct newtype_struct seq tuple tuple_struct map enum
+            identifier ignored_any
+        }
+    }
+    let mut fields = None;
+    let _ = T::deserialize(Grab(&mut fields));
+    fields
 }
 
 fn decode_error(path: &Path, e: ciborium::de::Error<std::io::Error>) -> IoError {
@@ -64,8 +203,10 @@ fn decode_value<T: DeserializeOwned>(bytes: &[u8], path: &Path) -> Result<T, IoE
     Ok(v)
 }
 
-/// Read a CBOR file into `T`. Undecodable CBOR is [`IoError::Corrupt`]; decodable CBOR of
-/// the wrong shape is [`IoError::Malformed`] (kind `type_name::<T>()`).
+/// Read a CBOR file into `T`, verifying its checksum (see the crate docs for files without
+/// one). A checksum mismatch is [`IoError::Damaged`]; undecodable CBOR is
+/// [`IoError::Corrupt`]; decodable CBOR of the wrong shape is [`IoError::Malformed`] (kind
+/// `type_name::<T>()`).
 pub fn read_cbor<T: DeserializeOwned>(path: &Path) -> Result<T, IoError> {
     let bytes = read_bytes(path)?;
     if bytes.is_empty() {
@@ -73,7 +214,11 @@ pub fn read_cbor<T: DeserializeOwned>(path: &Path) -> Result<T, IoError> {
             path: path.to_path_buf(),
         });
     }
+    let raw_ok = raw_checksum_ok(&bytes, path)?;
     let value: Value = decode_value(&bytes, path)?;
+    if let Value::Map(entries) = &value {
+        check_checksum_entry::<T>(entries, raw_ok, path)?;
+    }
     value.deserialized().map_err(|e| IoError::Malformed {
         path: path.to_path_buf(),
         kind: std::any::type_name::<T>().to_string(),
@@ -83,8 +228,9 @@ pub fn read_cbor<T: DeserializeOwned>(path: &Path) -> Result<T, IoError> {
 
 /// Decode CBOR `bytes` whose top-level map carries a `magic` = `kind` and a
 /// `format_version` = `version` field (like [`ConfigFile`]; checkpoints can use the same
-/// scheme). The header is checked before the rest is decoded. `path` names the source
-/// in error messages.
+/// scheme), and verify its checksum: the checksum first (any damaged byte is
+/// [`IoError::Damaged`]), then the header, before the rest is decoded. `path` names the
+/// source in error messages.
 pub fn decode_cbor_versioned<T: DeserializeOwned>(
     bytes: &[u8],
     path: &Path,
@@ -96,6 +242,7 @@ pub fn decode_cbor_versioned<T: DeserializeOwned>(
             path: path.to_path_buf(),
         });
     }
+    let raw_ok = raw_checksum_ok(bytes, path)?;
     let value: Value = decode_value(bytes, path)?;
     let not_ours = |found: String| IoError::NotAmorph {
         path: path.to_path_buf(),
@@ -139,6 +286,7 @@ pub fn decode_cbor_versioned<T: DeserializeOwned>(
             });
         }
     }
+    check_checksum_entry::<T>(entries, raw_ok, path)?;
     value.deserialized().map_err(|e| IoError::Malformed {
         path: path.to_path_buf(),
         kind: format!("{kind} version {version}"),
@@ -154,7 +302,6 @@ pub fn read_cbor_versioned<T: DeserializeOwned>(
 ) -> Result<T, IoError> {
     decode_cbor_versioned(&read_bytes(path)?, path, kind, version)
 }
-
 
 /// Where a configuration came from. Every field is optional: a file converted from LAMMPS
 /// knows none of them.
@@ -198,6 +345,10 @@ pub struct ConfigFile {
     pub config: Config,
     /// Where it came from.
     pub meta: Metadata,
+    /// Velocities of the mobile disks, one per disk (for molecular dynamics; a relaxed
+    /// packing has none). Absent from files that have none, so older files read as `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocities: Option<Vec<DVec2>>,
 }
 
 impl ConfigFile {
@@ -208,16 +359,25 @@ impl ConfigFile {
             format_version: CONFIG_FORMAT_VERSION,
             config,
             meta,
+            velocities: None,
         }
+    }
+
+    /// The same file carrying `velocities` (one per mobile disk).
+    pub fn with_velocities(mut self, velocities: Option<Vec<DVec2>>) -> Self {
+        self.velocities = velocities;
+        self
     }
 }
 
-/// Encode a configuration file (deterministic bytes).
+/// Encode a configuration file (deterministic bytes, with a checksum).
 pub fn encode_config(file: &ConfigFile) -> Result<Vec<u8>, IoError> {
-    to_cbor_bytes(file)
+    encode_cbor_checked(file)
 }
 
-/// Decode and validate a configuration file from `bytes` (`path` names it in errors).
+/// Decode and validate a configuration file from `bytes` (`path` names it in errors):
+/// checksum, header, the configuration's own validation, the plausibility checks of
+/// [`check_config`], and one finite velocity per disk when there are velocities.
 pub fn decode_config(bytes: &[u8], path: &Path) -> Result<ConfigFile, IoError> {
     let file: ConfigFile = decode_cbor_versioned(bytes, path, CONFIG_MAGIC, CONFIG_FORMAT_VERSION)?;
     file.config
@@ -226,12 +386,25 @@ pub fn decode_config(bytes: &[u8], path: &Path) -> Result<ConfigFile, IoError> {
             path: path.to_path_buf(),
             error,
         })?;
+    check_config(&file.config, &DiskNames::Index).map_err(|what| IoError::Implausible {
+        path: path.to_path_buf(),
+        what,
+    })?;
+    if let Some(v) = &file.velocities {
+        check_velocities(v, file.config.n(), &DiskNames::Index).map_err(|what| {
+            IoError::Implausible {
+                path: path.to_path_buf(),
+                what,
+            }
+        })?;
+    }
     Ok(file)
 }
 
-/// Write a configuration file atomically.
+/// Write a configuration file (atomically; `-` is standard output unless it is a
+/// terminal, see [`write_output`]).
 pub fn write_config(path: &Path, file: &ConfigFile) -> Result<(), IoError> {
-    write_atomic(path, &encode_config(file)?)
+    write_output(path, &encode_config(file)?, true)
 }
 
 /// Read and validate a configuration file.

@@ -112,12 +112,70 @@ pub enum IoError {
         /// The file.
         path: PathBuf,
     },
-    /// A value could not be encoded as CBOR.
-    #[error("cannot encode CBOR: {0}")]
+    /// A CBOR file whose checksum does not match its contents: damaged after writing.
+    #[error(
+        "{} is damaged: {detail}; its contents are not what amorph wrote. Delete it and make it again (rerun the command that wrote it; for a run's checkpoint, `amorph cycle --resume` redoes the deleted stage)",
+        path.display()
+    )]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// What the check found.
+        detail: String,
+    },
+    /// The file decodes, but the configuration in it makes no physical sense (a disk
+    /// outside the wall, an absurd diameter, a second central disk, ...).
+    #[error("{}: {what}; not a configuration amorph can use", path.display())]
+    Implausible {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the disk (LAMMPS: its atom id).
+        what: String,
+    },
+    /// A CSV table (profile, fitted curves) that cannot be read.
+    #[error("{}:{line}: {msg}", path.display())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (0: unknown).
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+    /// The output path exists and is neither a regular file, a FIFO nor a character
+    /// device: it is never replaced.
+    #[error(
+        "{} is a {kind}; refusing to replace it: give the path of a file (or `-` for standard output)",
+        path.display()
+    )]
+    NotWritable {
+        /// The path.
+        path: PathBuf,
+        /// What it is.
+        kind: &'static str,
+    },
+    /// Binary output (CBOR) to standard output on a terminal.
+    #[error(
+        "refusing to write binary CBOR to a terminal: redirect standard output (`> FILE`, `| CMD`), give a file name, or choose a text format (--to lammps or --to xyz)"
+    )]
+    BinaryToTerminal,
+    /// An extra column of an extended XYZ file is unusable.
+    #[error("extended XYZ column {name:?}: {msg}")]
+    BadColumn {
+        /// The column name.
+        name: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A value could not be encoded (CBOR, or columns of unequal lengths).
+    #[error("cannot encode: {0}")]
     Encode(String),
 }
 
-pub(crate) fn io_err<'a>(action: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> IoError + 'a {
+pub(crate) fn io_err<'a>(
+    action: &'static str,
+    path: &'a Path,
+) -> impl FnOnce(std::io::Error) -> IoError + 'a {
     move |error| IoError::Io {
         action,
         path: path.to_path_buf(),

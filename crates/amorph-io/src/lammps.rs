@@ -6,12 +6,17 @@ use amorph_contact::Config;
 use glam::DVec2;
 
 use crate::TOOL_VERSION;
-use crate::atomic::{read_bytes, write_atomic};
+use crate::atomic::{read_bytes, write_output};
+use crate::check::{DiskNames, check_config, check_velocities};
 use crate::error::IoError;
 
 /// A position closer than this to the origin marks the central disk in a LAMMPS file.
 pub const ORIGIN_TOL: f64 = 1e-9;
 
+/// LAMMPS atom type of the mobile disks.
+pub const MOBILE_TYPE: u32 = 1;
+/// LAMMPS atom type of the central disk.
+pub const CENTRAL_TYPE: u32 = 2;
 
 /// What a LAMMPS data file held besides the configuration.
 #[derive(Clone, Debug, PartialEq)]
@@ -24,6 +29,9 @@ pub struct LammpsData {
     pub ids: Vec<u64>,
     /// Atom id of the central disk.
     pub central_id: u64,
+    /// Velocities of the mobile disks (the `Velocities` section's vx, vy), in the order of
+    /// `config.pos`; `None` when the file has no `Velocities` section.
+    pub velocities: Option<Vec<DVec2>>,
 }
 
 /// Sections a LAMMPS data file may contain (read_data docs); all but `Atoms` are skipped.
@@ -75,8 +83,15 @@ pub(crate) fn title_r_out(title: &str) -> Option<f64> {
 struct Atom {
     line: usize,
     id: u64,
+    kind: u32,
     diameter: f64,
     pos: [f64; 3],
+}
+
+struct Velocity {
+    line: usize,
+    id: u64,
+    v: DVec2,
 }
 
 /// Parse a LAMMPS data file (`atom_style sphere`). `path` names the source in errors;
@@ -108,12 +123,16 @@ pub fn parse_lammps_data(
     enum Section {
         Header,
         Atoms,
+        Velocities,
         Other,
     }
     let mut section = Section::Header;
     let mut seen_atoms_section = false;
     let mut n_atoms: Option<(usize, usize)> = None; // (count, line)
+    // grown line by line, never pre-sized from the header's count: memory stays bounded
+    // by the file's length whatever the header claims
     let mut atoms: Vec<Atom> = Vec::new();
+    let mut velocities: Option<Vec<Velocity>> = None;
     for (ln, raw) in lines {
         let (content, comment) = match raw.find('#') {
             Some(i) => (&raw[..i], Some(raw[i + 1..].trim())),
@@ -153,6 +172,12 @@ pub fn parse_lammps_data(
                 }
                 seen_atoms_section = true;
                 section = Section::Atoms;
+            } else if name == "Velocities" {
+                if velocities.is_some() {
+                    return Err(err(ln, "a second Velocities section".into()));
+                }
+                velocities = Some(Vec::new());
+                section = Section::Velocities;
             } else {
                 section = Section::Other;
             }
@@ -171,6 +196,12 @@ pub fn parse_lammps_data(
             }
             Section::Other => {}
             Section::Atoms => atoms.push(parse_atom_line(t, ln).map_err(|m| err(ln, m))?),
+            Section::Velocities => {
+                let v = parse_velocity_line(t, ln).map_err(|m| err(ln, m))?;
+                if let Some(vs) = velocities.as_mut() {
+                    vs.push(v);
+                }
+            }
         }
     }
     if !seen_atoms_section {
@@ -203,6 +234,33 @@ pub fn parse_lammps_data(
                 ),
             ));
         }
+    }
+    // type 2 is the central disk: at most one, and at the origin
+    let mut central_type = None;
+    for (k, a) in atoms.iter().enumerate() {
+        if a.kind != CENTRAL_TYPE {
+            continue;
+        }
+        if let Some(c) = central_type {
+            let first: &Atom = &atoms[c];
+            return Err(err(
+                a.line,
+                format!(
+                    "atom {} is a second central disk (type {CENTRAL_TYPE}; atom {} is the first); a configuration has one central disk",
+                    a.id, first.id
+                ),
+            ));
+        }
+        if DVec2::new(a.pos[0], a.pos[1]).length() >= ORIGIN_TOL {
+            return Err(err(
+                a.line,
+                format!(
+                    "atom {} has type {CENTRAL_TYPE} (the central disk) but sits at ({}, {}), not at the origin",
+                    a.id, a.pos[0], a.pos[1]
+                ),
+            ));
+        }
+        central_type = Some(k);
     }
     let central: Vec<usize> = (0..atoms.len())
         .filter(|&k| DVec2::new(atoms[k].pos[0], atoms[k].pos[1]).length() < ORIGIN_TOL)
@@ -249,11 +307,53 @@ pub fn parse_lammps_data(
         path: path.to_path_buf(),
         error,
     })?;
+    let implausible = |what: String| IoError::Implausible {
+        path: path.to_path_buf(),
+        what,
+    };
+    check_config(&config, &DiskNames::Ids(&ids)).map_err(implausible)?;
+    let velocities = match velocities {
+        None => None,
+        Some(mut vs) => {
+            if vs.len() != atoms.len() {
+                return Err(err(
+                    vs.first().map_or(0, |v| v.line),
+                    format!(
+                        "the Velocities section has {} lines for {} atoms; it needs one line per atom",
+                        vs.len(),
+                        atoms.len()
+                    ),
+                ));
+            }
+            vs.sort_by_key(|v| v.id);
+            // both lists are sorted by id and of equal length: they must match one to one
+            for (v, a) in vs.iter().zip(&atoms) {
+                if v.id != a.id {
+                    return Err(err(
+                        v.line,
+                        format!(
+                            "Velocities line for atom {} but the atoms are {} (the id is missing or repeated in Velocities)",
+                            v.id, a.id
+                        ),
+                    ));
+                }
+            }
+            // the central disk does not move: its velocity is not kept
+            Some(
+                vs.iter()
+                    .enumerate()
+                    .filter(|&(k, _)| k != c)
+                    .map(|(_, v)| v.v)
+                    .collect::<Vec<_>>(),
+            )
+        }
+    };
     Ok(LammpsData {
         config,
         title,
         ids,
         central_id,
+        velocities,
     })
 }
 
@@ -270,11 +370,16 @@ fn parse_atom_line(t: &str, ln: usize) -> Result<Atom, String> {
         .ok()
         .filter(|&i| i > 0)
         .ok_or_else(|| format!("atom id {:?} is not a positive integer", tok[0]))?;
-    tok[1]
+    let kind = tok[1]
         .parse::<u32>()
         .ok()
-        .filter(|&i| i > 0)
-        .ok_or_else(|| format!("atom type {:?} is not a positive integer", tok[1]))?;
+        .filter(|&i| i == MOBILE_TYPE || i == CENTRAL_TYPE)
+        .ok_or_else(|| {
+            format!(
+                "atom {id} has type {:?}; amorph knows type {MOBILE_TYPE} (mobile disk) and type {CENTRAL_TYPE} (the central disk) only",
+                tok[1]
+            )
+        })?;
     let num = |k: usize, what: &str| -> Result<f64, String> {
         tok[k]
             .parse::<f64>()
@@ -312,8 +417,49 @@ fn parse_atom_line(t: &str, ln: usize) -> Result<Atom, String> {
     Ok(Atom {
         line: ln,
         id,
+        kind,
         diameter,
         pos,
+    })
+}
+
+fn parse_velocity_line(t: &str, ln: usize) -> Result<Velocity, String> {
+    let tok: Vec<&str> = t.split_whitespace().collect();
+    if tok.len() != 7 {
+        return Err(format!(
+            "an atom_style sphere Velocities line has 7 columns (id vx vy vz omegax omegay omegaz), this one has {}: {t:?}",
+            tok.len()
+        ));
+    }
+    let id: u64 = tok[0]
+        .parse()
+        .ok()
+        .filter(|&i| i > 0)
+        .ok_or_else(|| format!("atom id {:?} is not a positive integer", tok[0]))?;
+    let mut v = [0.0; 6];
+    for (k, x) in v.iter_mut().enumerate() {
+        *x = tok[k + 1]
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| {
+                format!(
+                    "velocity component {:?} of atom {id} is not a finite number",
+                    tok[k + 1]
+                )
+            })?;
+    }
+    if v[2].abs() > ORIGIN_TOL {
+        return Err(format!(
+            "atom {id} has vz = {}; amorph configurations are 2D (vz = 0)",
+            v[2]
+        ));
+    }
+    // angular velocities are read and dropped: the disks are frictionless
+    Ok(Velocity {
+        line: ln,
+        id,
+        v: DVec2::new(v[0], v[1]),
     })
 }
 
@@ -342,8 +488,15 @@ pub fn unit_mass_density(r: f64) -> f64 {
     3.0 / (4.0 * std::f64::consts::PI * r * r * r)
 }
 
-/// Format `cfg` as a LAMMPS data file (see the module docs for the layout).
+/// Format `cfg` as a LAMMPS data file (see the crate docs for the layout).
 pub fn format_lammps_data(cfg: &Config) -> String {
+    format_lammps_data_with(cfg, None)
+}
+
+/// Format `cfg` as a LAMMPS data file with, when given, a `Velocities` section (`id vx vy
+/// 0 0 0 0`: atom_style sphere's `id vx vy vz omegax omegay omegaz`; the central disk at
+/// rest). `velocities` has one entry per mobile disk.
+pub fn format_lammps_data_with(cfg: &Config, velocities: Option<&[DVec2]>) -> String {
     use std::fmt::Write as _;
     let n = cfg.n();
     let r = cfg.r_out;
@@ -380,12 +533,38 @@ pub fn format_lammps_data(cfg: &Config) -> String {
         2.0 * cfg.r_in,
         unit_mass_density(cfg.r_in)
     );
+    if let Some(v) = velocities {
+        let _ = writeln!(s);
+        let _ = writeln!(s, "Velocities");
+        let _ = writeln!(s);
+        for (i, vi) in v.iter().enumerate() {
+            let _ = writeln!(s, "{} {:?} {:?} 0.0 0.0 0.0 0.0", i + 1, vi.x, vi.y);
+        }
+        let _ = writeln!(s, "{} 0.0 0.0 0.0 0.0 0.0 0.0", n + 1);
+    }
     s
 }
 
-/// Write `cfg` as a LAMMPS data file, atomically.
+/// Write `cfg` as a LAMMPS data file (atomically; `-` is standard output).
 pub fn write_lammps_data(path: &Path, cfg: &Config) -> Result<(), IoError> {
-    write_atomic(path, format_lammps_data(cfg).as_bytes())
+    write_lammps_data_with(path, cfg, None)
+}
+
+/// Write `cfg` with optional velocities (one per mobile disk) as a LAMMPS data file
+/// (atomically; `-` is standard output).
+pub fn write_lammps_data_with(
+    path: &Path,
+    cfg: &Config,
+    velocities: Option<&[DVec2]>,
+) -> Result<(), IoError> {
+    if let Some(v) = velocities {
+        check_velocities(v, cfg.n(), &DiskNames::Index).map_err(IoError::Encode)?;
+    }
+    write_output(
+        path,
+        format_lammps_data_with(cfg, velocities).as_bytes(),
+        false,
+    )
 }
 
 pub(crate) const UTF8_BOM: &[u8] = b"\xEF\xBB\xBF";

@@ -43,25 +43,35 @@
 //! one, never a half-written one, and an interrupted run leaves at most a hidden
 //! `.NAME.*.tmp` file behind (never a truncated target).
 
-
 mod any;
 mod atomic;
 mod cbor;
+mod check;
 mod error;
 mod lammps;
+mod profile;
+mod xyz;
 
-pub use any::{Format, Loaded, read_any, write_any};
-pub use atomic::write_atomic;
+pub use any::{Format, Loaded, read_any, write_any, write_any_with};
+pub use atomic::{is_stdout, write_atomic, write_output};
 pub use cbor::{
-    CONFIG_FORMAT_VERSION, CONFIG_MAGIC, ConfigFile, Metadata, decode_cbor_versioned,
-    decode_config, encode_config, read_cbor, read_cbor_versioned, read_config, to_cbor_bytes,
-    write_cbor_atomic, write_config,
+    CHECKSUM_KEY, CONFIG_FORMAT_VERSION, CONFIG_MAGIC, ConfigFile, Metadata, decode_cbor_versioned,
+    decode_config, encode_cbor_checked, encode_config, read_cbor, read_cbor_versioned, read_config,
+    to_cbor_bytes, write_cbor_atomic, write_config,
 };
+pub use check::{DiskNames, check_config, check_velocities};
 pub use error::IoError;
 pub use lammps::{
-    LammpsData, ORIGIN_TOL, format_lammps_data, parse_lammps_data, read_lammps_data,
-    unit_mass_density, write_lammps_data,
+    CENTRAL_TYPE, LammpsData, MOBILE_TYPE, ORIGIN_TOL, format_lammps_data, format_lammps_data_with,
+    parse_lammps_data, read_lammps_data, unit_mass_density, write_lammps_data,
+    write_lammps_data_with,
 };
+pub use profile::{
+    FIT_CURVE_COLUMNS, FitCurves, PROFILE_COLUMNS, format_fit_curves_csv, format_profile_csv,
+    parse_fit_curves_csv, parse_profile_csv, read_fit_curves_csv, read_profile_csv,
+    write_fit_curves_csv, write_profile_csv,
+};
+pub use xyz::{XyzColumn, XyzData, format_xyz, write_xyz};
 
 /// Version of the crate that writes files (recorded in [`Metadata::created_by`]).
 pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -52,7 +52,7 @@ fn awkward_config(n: usize, seed: u64) -> Config {
         let p = match i {
             0 => DVec2::new(-0.0, 3.0),
             1 => DVec2::new(1e-7 + 1e-23, -2.0 + 1e-15),
-            2 => DVec2::new(0.1 + 0.2, 1.0 / 3.0),
+            2 => DVec2::new((0.1 + 0.2) * 5.0, 1.0 / 3.0),
             _ => {
                 let rho = 1.0 + rng.random::<f64>() * 38.0;
                 let th = rng.random::<f64>() * std::f64::consts::TAU;
@@ -330,9 +330,25 @@ fn lammps_reader_is_robust_to_order_comments_and_sections() {
         out.push_str(l);
         out.push_str("   # trailing comment\n\n");
     }
-    out.push_str("\nVelocities\n\n1 0 0 0 0 0 0\n2 0 0 0 0 0 0\n\nBonds\n\n");
+    // a Velocities section (one line per atom, in reverse id order, central disk included)
+    out.push_str("\nVelocities # with a comment\n\n");
+    for id in (1..=21u64).rev() {
+        out.push_str(&format!("{id} {}.5 -{id}e-3 0 0.1 0.2 0.3\n", id));
+    }
+    out.push_str("\nBonds\n\n");
     let d = io::parse_lammps_data(&out, Path::new("mem.data"), None).unwrap();
     assert_bitwise_eq(&d.config, &cfg);
+    let v = d.velocities.expect("the Velocities section");
+    assert_eq!(v.len(), 20, "the central disk's velocity is not kept");
+    for (k, vk) in v.iter().enumerate() {
+        let vy: f64 = format!("-{}e-3", k + 1).parse().unwrap();
+        assert_eq!(
+            *vk,
+            DVec2::new(k as f64 + 1.5, vy),
+            "velocity of atom {}",
+            k + 1
+        );
+    }
 }
 
 fn parse_err(text: &str, r_out: Option<f64>) -> IoError {
@@ -557,6 +573,10 @@ fn bad_cbor_files() -> Vec<(&'static str, Vec<u8>)> {
     )
     .unwrap();
     let good = io::encode_config(&ConfigFile::new(cfg.clone(), Metadata::default())).unwrap();
+    assert_eq!(
+        io::decode_config(&good, Path::new("good")).unwrap().config,
+        cfg
+    );
     let truncated = good[..good.len() / 2].to_vec();
     let wrong_magic = io::to_cbor_bytes(&Header {
         magic: "not-amorph",
@@ -573,7 +593,13 @@ fn bad_cbor_files() -> Vec<(&'static str, Vec<u8>)> {
     let mut bad_cfg = cfg.clone();
     bad_cfg.radius[1] = -0.65;
     let invalid = io::encode_config(&ConfigFile::new(bad_cfg, Metadata::default())).unwrap();
+    // one bit flipped in a float of the positions: still valid CBOR of the right shape,
+    // only the checksum tells
+    let mut damaged = good.clone();
+    let at = damaged.len() / 2;
+    damaged[at] ^= 0x01;
     vec![
+        ("damaged.cbor", damaged),
         ("truncated.cbor", truncated),
         ("wrong_magic.cbor", wrong_magic),
         ("wrong_version.cbor", wrong_version),

@@ -7,8 +7,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use amorph_contact::{ContactParams, WallReff};
-use amorph_io::{self as io, Format, Loaded, Metadata};
 use amorph_fire::FireParams;
+use amorph_io::{self as io, Format, Loaded, Metadata};
 use amorph_packing::Progress;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -38,6 +38,8 @@ pub enum FormatArg {
     Lammps,
     /// amorph's CBOR configuration file.
     Cbor,
+    /// Extended XYZ for OVITO and other viewers (write-only).
+    Xyz,
 }
 
 impl From<FormatArg> for Format {
@@ -45,6 +47,7 @@ impl From<FormatArg> for Format {
         match f {
             FormatArg::Lammps => Format::Lammps,
             FormatArg::Cbor => Format::Cbor,
+            FormatArg::Xyz => Format::Xyz,
         }
     }
 }
@@ -121,6 +124,7 @@ pub fn format_name(f: Format) -> &'static str {
     match f {
         Format::Cbor => "cbor",
         Format::Lammps => "lammps",
+        Format::Xyz => "xyz",
     }
 }
 
@@ -147,14 +151,27 @@ pub fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
 }
 
-/// Write a configuration in `format`, atomically, with context on error.
+/// Write a configuration in `format`, atomically (`-`: standard output), with context on
+/// error.
 pub fn write(
     path: &Path,
     format: Format,
     cfg: &amorph_contact::Config,
     meta: &Metadata,
 ) -> anyhow::Result<()> {
-    io::write_any(path, format, cfg, meta).with_context(|| format!("writing {}", path.display()))
+    write_with(path, format, cfg, meta, None)
+}
+
+/// [`write`] with optional velocities (one per mobile disk).
+pub fn write_with(
+    path: &Path,
+    format: Format,
+    cfg: &amorph_contact::Config,
+    meta: &Metadata,
+    velocities: Option<&[glam::DVec2]>,
+) -> anyhow::Result<()> {
+    io::write_any_with(path, format, cfg, meta, velocities)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Progress of long relaxations on stderr: an indicatif spinner on a terminal, a plain

@@ -1,4 +1,4 @@
-//! `amorph convert`: between amorph CBOR and LAMMPS data files.
+//! `amorph convert`: between amorph CBOR and LAMMPS data files, and to extended XYZ.
 
 use std::path::PathBuf;
 
@@ -12,8 +12,10 @@ pub struct ConvertArgs {
     /// Input configuration (amorph CBOR or LAMMPS data file, detected by content).
     #[arg(value_name = "IN")]
     pub input: PathBuf,
-    /// Output file; the format follows the extension (`.cbor`, or `.data`/`.lmp` for
-    /// LAMMPS) unless --to is given. Written atomically.
+    /// Output file; the format follows the extension (`.cbor`, `.data`/`.lmp` for LAMMPS,
+    /// `.xyz` for extended XYZ) unless --to is given. Written atomically; `-` is standard
+    /// output (give --to; CBOR only when standard output is not a terminal). Velocities in
+    /// the input are kept.
     #[arg(value_name = "OUT")]
     pub output: PathBuf,
     /// Output format, overriding the extension.
@@ -31,7 +33,7 @@ pub fn run(args: &ConvertArgs) -> anyhow::Result<()> {
         Some(f) => Format::from(f),
         None => Format::from_extension(&args.output).ok_or_else(|| {
             anyhow::anyhow!(
-                "cannot tell the output format of {}: use the extension .cbor, .data or .lmp, or --to lammps|cbor",
+                "cannot tell the output format of {}: use the extension .cbor, .data, .lmp or .xyz, or --to lammps|cbor|xyz",
                 args.output.display()
             )
         })?,
@@ -49,5 +51,11 @@ pub fn run(args: &ConvertArgs) -> anyhow::Result<()> {
         );
         m
     });
-    common::write(&args.output, format, &loaded.config, &meta)
+    common::write_with(
+        &args.output,
+        format,
+        &loaded.config,
+        &meta,
+        loaded.velocities.as_deref(),
+    )
 }

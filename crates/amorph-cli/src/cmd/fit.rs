@@ -23,16 +23,6 @@ pub struct FitArgs {
     pub n_kappa: Option<usize>,
 }
 
-#[derive(serde::Deserialize)]
-struct Row {
-    r: f64,
-    d_r: f64,
-    d_theta: f64,
-    err_r: f64,
-    err_theta: f64,
-    count: u64,
-}
-
 fn parse_bc(s: &str) -> anyhow::Result<BcChoice> {
     if s.eq_ignore_ascii_case("best") {
         return Ok(BcChoice::Best);
@@ -51,31 +41,8 @@ fn parse_bc(s: &str) -> anyhow::Result<BcChoice> {
 
 /// Read a profile CSV (header `r,d_r,d_theta,err_r,err_theta,count`, any column order).
 pub fn read_profile(path: &std::path::Path) -> anyhow::Result<Profile> {
-    let mut rdr = csv::Reader::from_path(path)
-        .with_context(|| format!("cannot open profile {}", path.display()))?;
-    let headers = rdr
-        .headers()
-        .with_context(|| format!("{}: no CSV header", path.display()))?;
-    for need in ["r", "d_r", "d_theta", "err_r", "err_theta", "count"] {
-        if !headers.iter().any(|h| h.trim() == need) {
-            anyhow::bail!(
-                "{}: column {need:?} missing; the header must be r,d_r,d_theta,err_r,err_theta,count",
-                path.display()
-            );
-        }
-    }
-    let mut p = Profile::default();
-    for (i, row) in rdr.deserialize::<Row>().enumerate() {
-        let row =
-            row.with_context(|| format!("{}: malformed data row {}", path.display(), i + 1))?;
-        p.r.push(row.r);
-        p.d_r.push(row.d_r);
-        p.d_theta.push(row.d_theta);
-        p.err_r.push(row.err_r);
-        p.err_theta.push(row.err_theta);
-        p.count.push(row.count);
-    }
-    Ok(p)
+    // amorph-io owns the format; its errors name the file and the line
+    Ok(amorph_io::read_profile_csv(path)?)
 }
 
 /// Run `amorph fit`.
