@@ -189,17 +189,36 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
     writeln!(md, "# The paper's table beside ours\n")?;
     writeln!(
         md,
-        "Ours: N = {n}, seed {}, P_b = {:.4} (target 0.41), r_out = {:.3}, Φ = {:.5}, wall time {secs:.0} s. \
-         Paper: N = 80,000. κ^Th: the paper's numbers only (its selection principle is not implemented, physics.md §5).\n",
-        args.seed, res.prepared.pressure, res.prepared.r_out, res.prepared.phi
+        "Ours: N = {n}, seed {}, P_b = {:.4} (target 0.41), r_out = {:.3}, Φ = {:.5}, wall time {secs:.0} s; \
+         relaxation after each radius change: {} (chosen from the protocol study, docs/results.md). \
+         Paper: N = 80,000. κ^Th: the paper's numbers only (its selection principle is not implemented, physics.md §5). \
+         ΔP % = 100 (P_b − P_f)/P_b (the paper's P_b = 0.41): the paper's E tracks its P, so ΔP % is the like-for-like comparison.\n",
+        args.seed,
+        res.prepared.pressure,
+        res.prepared.r_out,
+        res.prepared.phi,
+        match &res.params.dynamics {
+            amorph_packing::Dynamics::Fire => "FIRE".to_string(),
+            amorph_packing::Dynamics::Dem(d) => format!(
+                "damped dynamics (γ_n = {}, γ_v = {}, dt = {:e}){}",
+                d.params.gamma_n,
+                d.params.gamma_viscous,
+                d.params.dt,
+                if d.handoff.is_some() {
+                    ", then FIRE"
+                } else {
+                    ""
+                }
+            ),
+        }
     )?;
     writeln!(
         md,
-        "| ε % | E_b paper (derived) | E_b ours | ΔE paper | ΔE ours | E_f paper | E_f ours | P_f paper | P_f ours | κe paper | κe ours | κo paper | κo ours | κe^Th paper | κo^Th paper | ΔE % paper | ΔE % ours |"
+        "| ε % | E_b paper (derived) | E_b ours | ΔE paper | ΔE ours | E_f paper | E_f ours | P_f paper | P_f ours | κe paper | κe ours | κo paper | κo ours | κe^Th paper | κo^Th paper | ΔE % paper | ΔE % ours | ΔP % paper | ΔP % ours |"
     )?;
     writeln!(
         md,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     )?;
     let mut csv = String::from(
         "inflation_percent,e_b,p_b,e_f,p_f,kappa_e,kappa_o,chirality,lambda,chi2_dof,elastic_chi2_dof,delta_e_percent,mu,dissipation_integral,kappa_o2_i,delta_e_per_area,ratio,paper_e_f,paper_p_f,paper_kappa_e,paper_kappa_o,paper_delta_e_percent\n",
@@ -211,7 +230,7 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
         let f = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v}"));
         writeln!(
             md,
-            "| {:.0} | {} | {:.3} | {} | {:.3} | {} | {:.3} | {} | {:.4} | {} | {:.3} | {} | {:.3} | {} | {} | {} | {:.2} |",
+            "| {:.0} | {} | {:.3} | {} | {:.3} | {} | {:.3} | {} | {:.4} | {} | {:.3} | {} | {:.3} | {} | {} | {} | {:.2} | {} | {:.2} |",
             100.0 * row.inflation,
             f(pr.map(|p| (p.e_b() * 100.0).round() / 100.0)),
             row.e_b,
@@ -228,7 +247,9 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
             f(pr.map(|p| p.kappa_e_th)),
             f(pr.map(|p| p.kappa_o_th)),
             f(pr.map(|p| p.delta_e_percent)),
-            row.delta_e_percent
+            row.delta_e_percent,
+            f(pr.map(|p| (1000.0 * (0.41 - p.p_f) / 0.41).round() / 10.0)),
+            row.delta_p_percent
         )?;
         writeln!(
             csv,

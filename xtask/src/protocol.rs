@@ -39,6 +39,10 @@ pub struct ProtocolArgs {
     /// Run only these groups (names as in the table); default: all but fire-qs100.
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<String>>,
+    /// Only tabulate the runs that have finished (run nothing), e.g. while several
+    /// processes share the study.
+    #[arg(long)]
+    report: bool,
 }
 
 /// One protocol: a name, what it is, and how it changes the cycle's parameters.
@@ -231,6 +235,8 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             let t0 = Instant::now();
             let res: CycleResults = if dir.join("results.json").exists() {
                 serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?
+            } else if args.report {
+                continue;
             } else {
                 // share the prepared packing of this seed between the groups
                 let ck = shared.join("checkpoints/prepared.cbor");
@@ -245,8 +251,12 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 })
                 .with_context(|| format!("{} seed {seed}", g.name))?;
                 if !ck.exists() {
+                    // atomically: another process of the study may be reading it
                     std::fs::create_dir_all(shared.join("checkpoints"))?;
-                    std::fs::copy(dir.join("checkpoints/prepared.cbor"), &ck)?;
+                    amorph_io::write_atomic(
+                        &ck,
+                        &std::fs::read(dir.join("checkpoints/prepared.cbor"))?,
+                    )?;
                 }
                 res
             };
@@ -265,30 +275,44 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                     kappa_o: r.kappa_o,
                     chi2_dof: r.chi2_dof,
                     ratio: r.ratio,
-                    rearranged: fraction_rearranged(&dir, r.inflation, pack.radii.0)?,
+                    rearranged: fraction_rearranged(&dir, r.inflation, pack.radii.0)
+                        .with_context(|| format!("{} seed {seed}", g.name))?,
                     dem_steps: r.dem_steps.iter().sum(),
                     fire_steps: r.fire_steps.iter().sum(),
                     dissipated: r.dissipated_normal.iter().sum::<f64>()
                         + r.dissipated_viscous.iter().sum::<f64>(),
                     seconds: secs,
                 };
-                eprintln!(
-                    "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, {secs:.0} s",
-                    g.name,
-                    rr.eps,
-                    rr.delta_e_percent,
-                    rr.delta_p_percent,
-                    rr.kappa_o,
-                    rr.rearranged,
-                    rr.dem_steps,
-                    rr.fire_steps
-                );
+                if !args.report {
+                    eprintln!(
+                        "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, {secs:.0} s",
+                        g.name,
+                        rr.eps,
+                        rr.delta_e_percent,
+                        rr.delta_p_percent,
+                        rr.kappa_o,
+                        rr.rearranged,
+                        rr.dem_steps,
+                        rr.fire_steps
+                    );
+                }
                 rows.push(rr);
             }
-            write_tables(&out, n, args, &chosen, &rows)?;
+            if !args.report {
+                write_tables(&out, n, args, &chosen, &rows)?;
+            }
         }
     }
-    println!("{}", std::fs::read_to_string(out.join("protocol.md"))?);
+    write_tables(&out, n, args, &chosen, &rows)?;
+    let stem = if n == 10_000 && args.pressure == 0.41 {
+        "protocol".to_string()
+    } else {
+        format!("protocol-n{n}-p{}", args.pressure)
+    };
+    println!(
+        "{}",
+        std::fs::read_to_string(out.join(format!("{stem}.md")))?
+    );
     Ok(())
 }
 
@@ -325,7 +349,13 @@ fn write_tables(
             r.seconds
         );
     }
-    amorph_io::write_atomic(&out.join("protocol-runs.csv"), runs.as_bytes())?;
+    // the default study writes protocol.*, others carry N and P in the name
+    let stem = if n == 10_000 && args.pressure == 0.41 {
+        "protocol".to_string()
+    } else {
+        format!("protocol-n{n}-p{}", args.pressure)
+    };
+    amorph_io::write_atomic(&out.join(format!("{stem}-runs.csv")), runs.as_bytes())?;
     let mut md = format!(
         "# Protocol study: N = {n}, P = {}, mean ± standard error over seeds\n\n",
         args.pressure
@@ -391,7 +421,7 @@ fn write_tables(
         let _ = writeln!(md, "- `{}`: {}", g.name, g.what);
     }
     md.push_str("\nRearranged fraction: disks with |X_f − X_b| > 0.1 R1 = 0.045. The paper: ΔE 7.9–21.6 % with ΔP 7.3–21.5 % at P = 0.41; ΔE/E_b ~ 10⁻⁵ at P = 30.\n");
-    amorph_io::write_atomic(&out.join("protocol.md"), md.as_bytes())?;
-    amorph_io::write_atomic(&out.join("protocol.csv"), csv.as_bytes())?;
+    amorph_io::write_atomic(&out.join(format!("{stem}.md")), md.as_bytes())?;
+    amorph_io::write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes())?;
     Ok(())
 }

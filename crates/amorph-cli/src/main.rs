@@ -1,6 +1,7 @@
 //! `amorph`: the command-line tool of the amorph toolkit.
 //!
 //! Subcommands over the library crates: make packings (`pack`), relax them (`relax`),
+//! run damped dynamics (`md`),
 //! evaluate their observables (`eval`), convert between file formats (`convert`),
 //! evaluate continuum solutions (`profile`), fit screening parameters (`fit`) and run
 //! the inflation–deflation cycle (`cycle`). Run `amorph help SUBCOMMAND` for details.
@@ -21,8 +22,10 @@ struct Cli {
 enum Command {
     /// Make a relaxed packing (random placement, FIRE, optional pressure search).
     Pack(cmd::pack::PackArgs),
-    /// Relax a configuration to F_max < f_tol.
+    /// Relax a configuration to F_max < f_tol (FIRE, or damped dynamics with --dynamics dem).
     Relax(cmd::relax::RelaxArgs),
+    /// Run exactly S steps of damped Newtonian dynamics (LAMMPS's DEM), keeping velocities.
+    Md(cmd::md::MdArgs),
     /// Print the observables of a configuration as one JSON object.
     Eval(cmd::eval::EvalArgs),
     /// Convert a configuration between amorph CBOR and LAMMPS data files.
@@ -40,6 +43,7 @@ fn main() -> std::process::ExitCode {
     let result = match &cli.command {
         Command::Pack(a) => cmd::pack::run(a),
         Command::Relax(a) => cmd::relax::run(a),
+        Command::Md(a) => cmd::md::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Cycle(a) => cmd::cycle::run(a),

@@ -251,7 +251,8 @@ impl ForceField {
             if delta > 0.0 {
                 // the normal points from the wall into the annulus: n = −x̂
                 let dir = xi / l;
-                let (fel, fd) = wall_contact(self.params.wall_reff(ri, r_out), delta, -vel[i].dot(dir));
+                let (fel, fd) =
+                    wall_contact(self.params.wall_reff(ri, r_out), delta, -vel[i].dot(dir));
                 elastic[i] -= dir * fel;
                 dashpot[i] += dir * fd;
                 t.energy += 0.4 * fel * delta;

@@ -285,6 +285,13 @@ impl Ctx<'_, '_> {
         let c: Checkpoint = io::read_cbor_versioned(&path, CHECKPOINT_KIND, CHECKPOINT_VERSION)?;
         // the prepared packing depends on the preparation's parameters only, so runs that
         // differ in what follows (dynamics, inflations) can share it
+        if c.stage != stage {
+            return Err(CycleError::Directory(format!(
+                "checkpoint {} holds stage {:?}, not {stage:?} (a file was swapped or renamed); delete it to recompute that stage",
+                path.display(),
+                c.stage
+            )));
+        }
         let same = if stage == "prepared" {
             c.params.pack == self.params.pack
         } else {
@@ -319,6 +326,11 @@ impl Ctx<'_, '_> {
             packing,
         };
         io::write_cbor_atomic(&self.checkpoint_path(stage), &c)?;
+        self.write_config(stage, config)
+    }
+
+    /// The stage's configuration as a readable file under `configs/`.
+    fn write_config(&self, stage: &str, config: &Config) -> Result<(), CycleError> {
         let mut meta = Metadata::new();
         meta.seed = Some(self.params.pack.seed);
         meta.n = Some(config.n());
@@ -500,9 +512,16 @@ pub fn run_cycle(
 
     // 1–2: prepare
     let packing = match ctx.load("prepared")? {
-        Some(c) => c
-            .packing
-            .ok_or_else(|| CycleError::Directory("prepared checkpoint holds no packing".into()))?,
+        Some(c) => {
+            let pk = c.packing.ok_or_else(|| {
+                CycleError::Directory("prepared checkpoint holds no packing".into())
+            })?;
+            // a checkpoint shared from another run directory comes without its config file
+            if !dir.join("configs/prepared.cbor").exists() {
+                ctx.write_config("prepared", &pk.config)?;
+            }
+            pk
+        }
         None => {
             let _ = (ctx.events)(&CycleEvent::Stage("prepare"));
             let t0 = Instant::now();

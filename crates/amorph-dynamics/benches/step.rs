@@ -18,8 +18,8 @@ fn main() {
 fn packing(n: usize) -> Config {
     let area = std::f64::consts::PI
         * (n.div_ceil(2) as f64 * 0.45f64.powi(2) + (n / 2) as f64 * 0.65f64.powi(2));
-    let mut cfg = random_placement(n, (0.45, 0.65), 0.65, r_out_for_phi(area, 0.65, 0.86), 1)
-        .unwrap();
+    let mut cfg =
+        random_placement(n, (0.45, 0.65), 0.65, r_out_for_phi(area, 0.65, 0.86), 1).unwrap();
     relax(
         &mut cfg,
         ContactParams::default(),

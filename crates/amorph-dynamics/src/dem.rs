@@ -300,7 +300,9 @@ impl Dem {
         if met(stop, &rep, cfg.n()) {
             Ok(rep)
         } else {
-            Err(DynamicsError::NotConverged { report: rep })
+            Err(DynamicsError::NotConverged {
+                report: Box::new(rep),
+            })
         }
     }
 
@@ -399,7 +401,8 @@ impl Dem {
             &mut self.f_dash,
         );
         let g = self.params.gamma_viscous;
-        self.partials.resize(self.vel.len().div_ceil(BLOCK), Sums::default());
+        self.partials
+            .resize(self.vel.len().div_ceil(BLOCK), Sums::default());
         self.f_vis
             .par_chunks_mut(BLOCK)
             .zip(self.vel.par_chunks(BLOCK))
@@ -451,7 +454,8 @@ impl Dem {
         );
         // 3. viscous force, second half kick, tallies, sums of the new state
         let g = self.params.gamma_viscous;
-        self.partials.resize(self.vel.len().div_ceil(BLOCK), Sums::default());
+        self.partials
+            .resize(self.vel.len().div_ceil(BLOCK), Sums::default());
         self.vel
             .par_chunks_mut(BLOCK)
             .zip(self.f_el.par_chunks(BLOCK))

@@ -79,8 +79,8 @@ pub enum DynamicsError {
         report.steps, report.f_max, report.f_max_total, report.kinetic_energy
     )]
     NotConverged {
-        /// Where it got to.
-        report: DemReport,
+        /// Where it got to (boxed: keeps the error small).
+        report: Box<DemReport>,
     },
     /// Positions, velocities or energies became non-finite (the time step is too large
     /// for the stiffest contact or damper).

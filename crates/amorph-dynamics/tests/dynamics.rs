@@ -18,8 +18,7 @@ fn params(dt: f64, gamma_n: f64, gamma_viscous: f64) -> DemParams {
 /// A dense, overlapping random configuration of `n` disks (Φ = 0.9, unrelaxed).
 fn overlapping(n: usize, seed: u64) -> Config {
     let (r1, r2) = (0.45f64, 0.65f64);
-    let area =
-        std::f64::consts::PI * (n.div_ceil(2) as f64 * r1 * r1 + (n / 2) as f64 * r2 * r2);
+    let area = std::f64::consts::PI * (n.div_ceil(2) as f64 * r1 * r1 + (n / 2) as f64 * r2 * r2);
     let r_out = r_out_for_phi(area, 0.65, 0.9);
     random_placement(n, (r1, r2), 0.65, r_out, seed).unwrap()
 }
@@ -93,7 +92,10 @@ fn energy_books_close_with_both_dampers() {
     for (gn, gv) in [(500.0, 0.0), (0.0, 2.0), (2000.0, 0.5)] {
         let (e1, d1) = balance_error(&cfg, params(2e-4, gn, gv), 0.2);
         let (e2, _) = balance_error(&cfg, params(1e-4, gn, gv), 0.2);
-        assert!(d1 > 1e-3 * u0, "γ_n = {gn}, γ_v = {gv}: dissipated {d1} of {u0}");
+        assert!(
+            d1 > 1e-3 * u0,
+            "γ_n = {gn}, γ_v = {gv}: dissipated {d1} of {u0}"
+        );
         assert!(
             e1.abs() < 1e-3 * d1,
             "γ_n = {gn}, γ_v = {gv}: books off by {e1} with D = {d1}"
@@ -252,11 +254,18 @@ fn viscous_damping_decays_momentum_exactly() {
     let rep = dem.run(&mut cfg, 1000, &mut |_| {}).unwrap();
     let v = dem.velocities()[0].x;
     let exact = (1.0 - g * dt / 2.0).powi(2) * (1.0 - g * dt).powi(999);
-    assert!((v - exact).abs() < 1e-14, "v(1) = {v}, the scheme gives {exact}");
+    assert!(
+        (v - exact).abs() < 1e-14,
+        "v(1) = {v}, the scheme gives {exact}"
+    );
     assert!((v - (-g * 1.0f64).exp()).abs() < g * g * dt, "v(1) = {v}");
     // all the kinetic energy lost went into the viscous tally
     let lost = 0.5 - rep.kinetic_energy;
-    assert!((rep.dissipated_viscous - lost).abs() < 1e-12, "{} vs {lost}", rep.dissipated_viscous);
+    assert!(
+        (rep.dissipated_viscous - lost).abs() < 1e-12,
+        "{} vs {lost}",
+        rep.dissipated_viscous
+    );
     assert_eq!(rep.dissipated_normal, 0.0);
 }
 
@@ -264,12 +273,21 @@ fn viscous_damping_decays_momentum_exactly() {
 fn relax_reaches_rest_and_reports() {
     let mut cfg = overlapping(500, 5);
     let mut dem = Dem::new(&cfg, ContactParams::default(), params(5e-4, 100.0, 2.0)).unwrap();
-    let rep = dem
-        .relax(&mut cfg, &Stop::default(), &mut |_| {})
-        .unwrap();
-    let obs = amorph_contact::observe(&cfg, ContactParams::default()).unwrap().0;
-    assert!(rep.f_max < 1e-6 && obs.f_max < 1e-6, "{} {}", rep.f_max, obs.f_max);
-    assert!(rep.kinetic_energy < 1e-9, "KE at rest {}", rep.kinetic_energy);
+    let rep = dem.relax(&mut cfg, &Stop::default(), &mut |_| {}).unwrap();
+    let obs = amorph_contact::observe(&cfg, ContactParams::default())
+        .unwrap()
+        .0;
+    assert!(
+        rep.f_max < 1e-6 && obs.f_max < 1e-6,
+        "{} {}",
+        rep.f_max,
+        obs.f_max
+    );
+    assert!(
+        rep.kinetic_energy < 1e-9,
+        "KE at rest {}",
+        rep.kinetic_energy
+    );
     assert!(rep.dissipated_normal > 0.0 && rep.dissipated_viscous > 0.0);
     // per-disk tallies add up to the totals
     let s: f64 = dem.dissipation_per_disk().iter().map(|t| t[0] + t[1]).sum();
@@ -286,7 +304,14 @@ fn total_force_criterion_stops_no_later() {
     let mut a = cfg0.clone();
     let ra = Dem::new(&a, ContactParams::default(), p)
         .unwrap()
-        .relax(&mut a, &Stop { f_tol: 1e-5, ..Stop::default() }, &mut |_| {})
+        .relax(
+            &mut a,
+            &Stop {
+                f_tol: 1e-5,
+                ..Stop::default()
+            },
+            &mut |_| {},
+        )
         .unwrap();
     let mut b = cfg0.clone();
     let rb = Dem::new(&b, ContactParams::default(), p)
@@ -356,9 +381,18 @@ fn bad_parameters_are_refused_by_name() {
     assert!(e.to_string().contains("disk 3"), "{e}");
     let mut c = cfg.clone();
     for stop in [
-        Stop { f_tol: 0.0, ..Stop::default() },
-        Stop { f_tol: f64::NAN, ..Stop::default() },
-        Stop { kinetic_per_disk: -1.0, ..Stop::default() },
+        Stop {
+            f_tol: 0.0,
+            ..Stop::default()
+        },
+        Stop {
+            f_tol: f64::NAN,
+            ..Stop::default()
+        },
+        Stop {
+            kinetic_per_disk: -1.0,
+            ..Stop::default()
+        },
     ] {
         assert!(dem.relax(&mut c, &stop, &mut |_| {}).is_err(), "{stop:?}");
     }
@@ -400,7 +434,14 @@ fn same_bits_for_one_and_two_threads() {
             let rep = dem.run(&mut cfg, 300, &mut |_| {}).unwrap();
             let v = dem.velocities().to_vec();
             let t = dem.dissipation_per_disk().to_vec();
-            (cfg.pos, v, t, rep.energy, rep.kinetic_energy, rep.dissipated())
+            (
+                cfg.pos,
+                v,
+                t,
+                rep.energy,
+                rep.kinetic_energy,
+                rep.dissipated(),
+            )
         })
     };
     let a = run(1);
@@ -449,12 +490,19 @@ fn damped_kernel_limits() {
     let nrm = DVec2::new(-1.0, 0.0); // from disk 1 to disk 0
     let vn = (vel[0] - vel[1]).dot(nrm);
     let expect = -nrm * ((0.5 * r * delta).sqrt() * 0.5 * g * vn);
-    assert!((fd[0] - expect).length() < 1e-12 * expect.length(), "{:?} vs {expect:?}", fd[0]);
+    assert!(
+        (fd[0] - expect).length() < 1e-12 * expect.length(),
+        "{:?} vs {expect:?}",
+        fd[0]
+    );
     assert_eq!(fd[0], -fd[1]);
     // separating fast: the dashpot exceeds the spring; with the limit the force is zero
     let fast = [DVec2::new(-50.0, 0.0), DVec2::new(50.0, 0.0)];
     ff.compute_damped(&pair.pos, &fast, damping, &mut fe, &mut fd);
-    assert!((fe[0] + fd[0]).x > 0.0, "without the limit the contact attracts");
+    assert!(
+        (fe[0] + fd[0]).x > 0.0,
+        "without the limit the contact attracts"
+    );
     ff.compute_damped(
         &pair.pos,
         &fast,
@@ -465,5 +513,8 @@ fn damped_kernel_limits() {
         &mut fe,
         &mut fd,
     );
-    assert!((fe[0] + fd[0]).length() < 1e-12 * fe[0].length(), "clipped to zero");
+    assert!(
+        (fe[0] + fd[0]).length() < 1e-12 * fe[0].length(),
+        "clipped to zero"
+    );
 }

@@ -123,7 +123,7 @@ pub fn relax_dynamics(
     let rep = match result {
         Ok(r) => r,
         // a timed hand-off: the budget was the hand-off point
-        Err(amorph_dynamics::DynamicsError::NotConverged { report }) if timed_handoff => report,
+        Err(amorph_dynamics::DynamicsError::NotConverged { report }) if timed_handoff => *report,
         Err(e) => return Err(dem_err(e)),
     };
     let tally = dem.dissipation_per_disk().to_vec();

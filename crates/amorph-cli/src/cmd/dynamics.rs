@@ -25,13 +25,13 @@ pub enum StopOnArg {
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct DemArgs {
     /// Time step of the damped dynamics [default: 5e-4].
-    #[arg(long, value_name = "DT", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DT", allow_hyphen_values = true)]
     pub dt: Option<f64>,
     /// Normal contact damping γ_n (gran/hertz/history) [default: 50].
-    #[arg(long, value_name = "G", allow_negative_numbers = true)]
+    #[arg(long, value_name = "G", allow_hyphen_values = true)]
     pub gamma_n: Option<f64>,
     /// Viscous damping γ_v: a force −γ_v v on every disk (fix viscous) [default: 0].
-    #[arg(long, value_name = "G", allow_negative_numbers = true)]
+    #[arg(long, value_name = "G", allow_hyphen_values = true)]
     pub gamma_viscous: Option<f64>,
     /// Clip the total contact force at zero (LAMMPS limit_damping).
     #[arg(long)]
@@ -155,7 +155,7 @@ fn check_handoff(h: &Handoff) -> anyhow::Result<()> {
     if !(h.f_max > 0.0 && h.f_max.is_finite()) {
         anyhow::bail!("--handoff-f-max {} must be positive and finite", h.f_max);
     }
-    if !(h.kinetic_per_disk > 0.0) {
+    if h.kinetic_per_disk.is_nan() || h.kinetic_per_disk <= 0.0 {
         anyhow::bail!("--handoff-ke {} must be positive", h.kinetic_per_disk);
     }
     Ok(())

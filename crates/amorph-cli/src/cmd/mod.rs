@@ -6,6 +6,7 @@ pub mod cycle;
 pub mod dynamics;
 pub mod eval;
 pub mod fit;
+pub mod md;
 pub mod pack;
 pub mod profile;
 pub mod relax;

@@ -83,7 +83,7 @@ pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
     common::write(&args.output, format, &cfg, &meta)?;
     if !args.quiet {
         eprintln!(
-            "relaxed N = {} with {}: F_max {:.3e} -> {:.3e}, E {:.6e} -> {:.6e}, P = {:.6e}, Φ = {:.6}; {} steps{}, {:.2} s wall; wrote {} ({})",
+            "relaxed N = {} with {}: F_max {:.3e} -> {:.3e}, E {:.6e} -> {:.6e}, P = {:.6e}, Φ = {:.6}; {} FIRE steps{}, {:.2} s wall; wrote {} ({})",
             after.n,
             super::dynamics::describe(&dynamics),
             before.f_max,
@@ -92,9 +92,9 @@ pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
             after.energy,
             after.pressure,
             after.phi,
-            report.steps(),
+            report.fire.as_ref().map_or(0, |f| f.steps),
             report.dem.map_or(String::new(), |d| format!(
-                " (damped: {} steps, kinetic energy at stop {:.3e}, dissipated {:.6e} by dashpots + {:.6e} viscous)",
+                " after {} damped steps (kinetic energy at stop {:.3e}, dissipated {:.6e} by dashpots + {:.6e} viscous)",
                 d.steps, d.kinetic_energy, d.dissipated_normal, d.dissipated_viscous
             )),
             t0.elapsed().as_secs_f64(),
