@@ -119,6 +119,24 @@ fn groups() -> Vec<Group> {
             substeps: 1,
         });
     }
+    // the same viscous damping with a 100× later hand-off: does FIRE's part matter?
+    g.push(Group {
+        name: "visc-1-late",
+        what:
+            "γ_v = 1 only, dt = 5e-4, hand-off 100× later (F_max < 10⁻⁵, KE/N < 10⁻¹²), then FIRE"
+                .into(),
+        dynamics: dem(
+            5e-4,
+            0.0,
+            1.0,
+            Handoff {
+                f_max: 1e-5,
+                kinetic_per_disk: 1e-12,
+                after_steps: 0,
+            },
+        ),
+        substeps: 1,
+    });
     g.push(Group {
         name: "research",
         what: "research line: γ_n = 500 + γ_v = 0.9, dt = 1e-4 (theirs 1e-5), to rest, then FIRE"
@@ -206,7 +224,10 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 .filter(|g| names.iter().any(|n| n == g.name))
                 .collect()
         }
-        None => all.iter().filter(|g| g.name != "fire-qs100").collect(),
+        None => all
+            .iter()
+            .filter(|g| !matches!(g.name, "fire-qs100" | "visc-1-late"))
+            .collect(),
     };
     let base: PathBuf = crate::root().join(format!("target/protocol/n{n}-p{}", args.pressure));
     let out = crate::root().join("target/paper");

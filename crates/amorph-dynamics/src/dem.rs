@@ -400,26 +400,9 @@ impl Dem {
             &mut self.f_el,
             &mut self.f_dash,
         );
-        let g = self.params.gamma_viscous;
-        self.partials
-            .resize(self.vel.len().div_ceil(BLOCK), Sums::default());
-        self.f_vis
-            .par_chunks_mut(BLOCK)
-            .zip(self.vel.par_chunks(BLOCK))
-            .zip(self.f_el.par_chunks(BLOCK))
-            .zip(self.f_dash.par_chunks(BLOCK))
-            .zip(self.partials.par_iter_mut())
-            .for_each(|((((fv, v), fe), fd), part)| {
-                let mut s = Sums::default();
-                for k in 0..fv.len() {
-                    fv[k] = v[k] * -g;
-                    s.kinetic += 0.5 * v[k].length_squared();
-                    s.f2_el = s.f2_el.max(fe[k].length_squared());
-                    s.f2_tot = s.f2_tot.max((fe[k] + fd[k] + fv[k]).length_squared());
-                }
-                *part = s;
-            });
-        reduce(&self.partials)
+        // the viscous force and the sums, with a kick of length zero (v and the
+        // tallies unchanged)
+        self.viscous_kick(0.0)
     }
 
     /// One velocity-Verlet step; returns the sums of the new state.
@@ -453,6 +436,12 @@ impl Dem {
             &mut self.f_dash,
         );
         // 3. viscous force, second half kick, tallies, sums of the new state
+        self.viscous_kick(h)
+    }
+
+    /// The viscous force at the current velocities, a kick of length `h` with the total
+    /// force, the dampers' tallies, and the sums of the state after the kick.
+    fn viscous_kick(&mut self, h: f64) -> Sums {
         let g = self.params.gamma_viscous;
         self.partials
             .resize(self.vel.len().div_ceil(BLOCK), Sums::default());

@@ -23,6 +23,22 @@ fn overlapping(n: usize, seed: u64) -> Config {
     random_placement(n, (r1, r2), 0.65, r_out, seed).unwrap()
 }
 
+/// [`overlapping`], softened by FIRE to F_max < 50, so that the time steps of the tests
+/// resolve every contact.
+fn softened(n: usize, seed: u64) -> Config {
+    let mut cfg = overlapping(n, seed);
+    amorph_packing::relax(
+        &mut cfg,
+        ContactParams::default(),
+        &amorph_fire::FireParams {
+            f_tol: 50.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    cfg
+}
+
 /// Elastic energy of a state.
 fn energy(cfg: &Config) -> f64 {
     amorph_contact::observe(cfg, ContactParams::default())
@@ -52,17 +68,7 @@ fn balance_error(cfg0: &Config, p: DemParams, time: f64) -> (f64, f64) {
 
 #[test]
 fn energy_is_conserved_to_second_order_without_damping() {
-    // a softened start (FIRE to F_max < 50) so the time steps below resolve every contact
-    let mut cfg = overlapping(400, 1);
-    amorph_packing::relax(
-        &mut cfg,
-        ContactParams::default(),
-        &amorph_fire::FireParams {
-            f_tol: 50.0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let cfg = softened(400, 1);
     let u0 = energy(&cfg);
     let (e1, d1) = balance_error(&cfg, params(2e-4, 0.0, 0.0), 0.2);
     let (e2, d2) = balance_error(&cfg, params(1e-4, 0.0, 0.0), 0.2);
@@ -78,16 +84,7 @@ fn energy_is_conserved_to_second_order_without_damping() {
 #[test]
 fn energy_books_close_with_both_dampers() {
     // U + K + D_normal + D_viscous is conserved to O(dt²): the tally is the dampers' work
-    let mut cfg = overlapping(400, 2);
-    amorph_packing::relax(
-        &mut cfg,
-        ContactParams::default(),
-        &amorph_fire::FireParams {
-            f_tol: 50.0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let cfg = softened(400, 2);
     let u0 = energy(&cfg);
     for (gn, gv) in [(500.0, 0.0), (0.0, 2.0), (2000.0, 0.5)] {
         let (e1, d1) = balance_error(&cfg, params(2e-4, gn, gv), 0.2);

@@ -58,6 +58,10 @@ pub struct PackArgs {
     /// Effective radius at the outer wall.
     #[arg(long, value_enum, default_value_t = WallReffArg::Flat)]
     pub wall_reff: WallReffArg,
+    /// How the random placement is relaxed: FIRE (default) or the paper's damped dynamics
+    /// (`--dynamics dem`, with a fixed --r-out or --phi; the pressure search uses FIRE).
+    #[command(flatten)]
+    pub dynamics: super::dynamics::DynamicsArgs,
     /// No progress output and no summary.
     #[arg(short, long)]
     pub quiet: bool,
@@ -86,9 +90,23 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         target,
         contact,
         fire: common::fire_params(args.f_tol, args.max_steps),
+        dynamics: args.dynamics.apply(amorph_packing::Dynamics::Fire)?,
         ..PackParams::default()
     };
     let format = common::output_format(&args.output, args.to);
+    // everything is checked before the work: the parameters, the memory, the output
+    params.validate().map_err(|e| {
+        anyhow::anyhow!(
+            "packing N = {} disks (seed {}): {e}; nothing computed",
+            args.n,
+            args.seed
+        )
+    })?;
+    common::check_memory(
+        &format!("a packing of N = {} disks", args.n),
+        params.memory_estimate() as f64,
+    )?;
+    common::check_output(&args.output)?;
     let mut progress = ProgressSink::new(args.quiet);
     let packing = pack(&params, &mut |p| progress.update(p));
     progress.finish();
