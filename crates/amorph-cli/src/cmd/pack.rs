@@ -34,7 +34,7 @@ pub struct PackArgs {
     #[command(flatten)]
     pub target: TargetArgs,
     /// Seed of the random placement.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub seed: u64,
     /// Output file (CBOR; `.data`/`.lmp` writes a LAMMPS data file). Written atomically.
     #[arg(short, long, value_name = "FILE")]
@@ -50,7 +50,7 @@ pub struct PackArgs {
     #[arg(long, value_name = "F", default_value_t = 1e-6, allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub f_tol: f64,
     /// FIRE step budget per relaxation [default: 1000000].
-    #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..), allow_negative_numbers = true)]
     pub max_steps: Option<u64>,
     /// Radius of the central disk.
     #[arg(long, value_name = "R", default_value_t = 0.65, allow_negative_numbers = true, value_parser = common::positive_f64)]
@@ -133,9 +133,23 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
     common::write(&args.output, format, &packing.config, &meta)?;
     if !args.quiet {
         let o = &packing.observables;
-        let steps: u64 = packing.relaxations.iter().map(|r| r.steps()).sum();
+        let fire: u64 = packing
+            .relaxations
+            .iter()
+            .map(|r| r.fire.as_ref().map_or(0, |f| f.steps))
+            .sum();
+        let dem: u64 = packing
+            .relaxations
+            .iter()
+            .map(|r| r.dem.as_ref().map_or(0, |d| d.steps))
+            .sum();
+        let damped = if dem > 0 {
+            format!(" after {dem} damped steps")
+        } else {
+            String::new()
+        };
         eprintln!(
-            "packed N = {}, r_out = {:.6}, Φ = {:.6}, P = {:.6e}, E = {:.6e}, F_max = {:.3e}; {} relaxations, {} FIRE steps, {:.2} s wall; wrote {} ({})",
+            "packed N = {}, r_out = {:.6}, Φ = {:.6}, P = {:.6e}, E = {:.6e}, F_max = {:.3e}; {} relaxations, {} FIRE steps{damped}, {:.2} s wall; wrote {} ({})",
             o.n,
             o.r_out,
             o.phi,
@@ -143,7 +157,7 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
             o.energy,
             o.f_max,
             packing.relaxations.len(),
-            steps,
+            fire,
             t0.elapsed().as_secs_f64(),
             args.output.display(),
             common::format_name(format)
