@@ -1,7 +1,7 @@
 //! An independent solver of the same boundary-value problem, for cross-checks.
 //!
 //! Multi-domain Chebyshev collocation. It shares no code with the Bessel path: it discretises
-//! the equations exactly as written in physics.md §4,
+//! the equations exactly as written in physics.md §5,
 //!
 //! ```text
 //! (λ̃ + 2) B d_r + κe² d_r − s κo² d_θ = 0,     B d_θ + κe² d_θ + s κo² d_r = 0,

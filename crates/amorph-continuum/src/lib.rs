@@ -1,6 +1,6 @@
 //! # amorph-continuum: screened elasticity in the annulus
 //!
-//! One job: solve the mesoscopic theory of the paper (its Eq. 3, physics.md §4) for the
+//! One job: solve the mesoscopic theory of the paper (its Eq. 3, physics.md §5) for the
 //! axisymmetric displacement d = d_r(r) r̂ + d_θ(r) θ̂ of an annulus r_in ≤ r ≤ r_out whose
 //! inner wall is pushed out by d0, and fit the screening parameters to a measured radial
 //! profile. This crate knows nothing about particles: its input is a radial profile.
@@ -47,7 +47,7 @@
 //! ## What this crate is not for
 //!
 //! No particles, no I/O, no file formats (the CLI and the cycle crate do those), no
-//! non-axisymmetric fields, and no "selection principle" for κ^Th (physics.md §5, Open).
+//! non-axisymmetric fields, and no "selection principle" for κ^Th (physics.md §6, Open).
 
 mod bessel;
 mod collocation;

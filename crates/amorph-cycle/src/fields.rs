@@ -1,4 +1,4 @@
-//! Displacement fields and their angle-averaged radial profiles (physics.md §3).
+//! Displacement fields and their angle-averaged radial profiles (physics.md §4).
 
 use amorph_continuum::Profile;
 use glam::DVec2;

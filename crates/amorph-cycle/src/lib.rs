@@ -1,6 +1,6 @@
 //! # amorph-cycle: the inflation–deflation cycle
 //!
-//! One job: run the protocol of physics.md §3 on one packing and explain it — prepare
+//! One job: run the protocol of physics.md §4 on one packing and explain it — prepare
 //! (target pressure or fixed geometry), inflate the central disk by ε, relax, deflate,
 //! relax — then measure the displacement fields and their angle-averaged profiles, fit
 //! both legs with screened elasticity (amorph-continuum), estimate μ from the force on
@@ -35,10 +35,14 @@
 
 pub mod fields;
 pub mod lammps;
+pub mod lock;
 mod run;
 
 /// The file formats (the `amorph-io` crate).
 pub use amorph_io as io;
 
 pub use fields::{Fields, polar_profile, rattler_mask};
-pub use run::{CycleError, CycleEvent, CycleParams, CycleResults, LegFit, Row, run_cycle};
+pub use run::{
+    CycleError, CycleEvent, CycleParams, CycleResults, LegFit, Row, is_run_directory, run_cycle,
+    stage_tag, validate,
+};

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::DissipationError;
 use crate::quadrature::{self, Estimate, QuadratureOptions};
 
-/// Sign s of the odd screening term, Γ = κe² 1 + s κo² J (physics.md §4): the same type
+/// Sign s of the odd screening term, Γ = κe² 1 + s κo² J (physics.md §5): the same type
 /// as the continuum solver's, so a fitted chirality passes straight into I.
 pub use amorph_continuum::Chirality;
 

@@ -2,7 +2,7 @@
 //! bookkeeping.
 //!
 //! This crate's one job: turn the measured (or fitted) angle-averaged displacement
-//! fields of the two legs into the predicted dissipation ΔE/A = κo² I (physics.md §6),
+//! fields of the two legs into the predicted dissipation ΔE/A = κo² I (physics.md §7),
 //! and keep the cycle's energies honest ([`CycleEnergies`]). It knows nothing about
 //! particles or fits: fields come in as sampled profiles or as closures.
 //!
@@ -46,7 +46,7 @@
 //!   (d ∥ ḋ), s μ κo² (d1 × d2)·ẑ on the second, and zero on the straight line back from
 //!   d1 + d2 to 0; so W_odd = s μ κo² ∫ (d1 × d2)·ẑ dA = κo² I A.
 //!
-//! physics.md §6 identifies W_odd with the measured ΔE = E_b − E_f. The paper's printed
+//! physics.md §7 identifies W_odd with the measured ΔE = E_b − E_f. The paper's printed
 //! Eq. 7 is a quadratic form in one field, ∫ d·(Γᵀ − Γ) d, which vanishes identically; the
 //! sound version is the bilinear ½ μ ∫ d2·(Γ − Γᵀ) d1 dA above. The overall sign of the
 //! identification is a convention to be checked against the data (see the docs).

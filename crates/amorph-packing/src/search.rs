@@ -12,6 +12,7 @@ use crate::relax::{Progress, RelaxReport, relax_field};
 
 /// What the packing is relaxed to.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum Target {
     /// A fixed wall radius.
     ROut(f64),
@@ -28,7 +29,7 @@ pub enum Target {
 
 /// Parameters of a packing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PackParams {
     /// Number of mobile disks.
     pub n: usize,
@@ -75,6 +76,154 @@ impl Default for PackParams {
     }
 }
 
+/// Bytes of memory one mobile disk takes while a packing is made and cycled (positions,
+/// radii, forces, velocities, the minimiser's state, the neighbour list's rows, the cell
+/// grid, and the copies the cycle keeps of its states and fields): a generous round
+/// figure, for refusing sizes that cannot fit before anything is allocated.
+pub const BYTES_PER_DISK: u64 = 1024;
+
+/// Most mobile disks a packing may have (2^40 ≈ 10^12): beyond, counts no longer fit the
+/// neighbour list's indices and the memory estimate is petabytes.
+pub const MAX_DISKS: usize = 1 << 40;
+
+/// The largest pressure, as a fraction of k_n, that the search accepts: at P ≈ 0.1 k_n
+/// Hertz overlaps are already about a third of a radius (P ∝ k_n (δ/R)^{3/2}), where the
+/// contact law no longer describes disks.
+pub const MAX_PRESSURE_PER_KN: f64 = 0.1;
+
+impl PackParams {
+    /// Memory the packing (and a cycle of it) needs, in bytes: N × [`BYTES_PER_DISK`].
+    pub fn memory_estimate(&self) -> u64 {
+        (self.n as u64).saturating_mul(BYTES_PER_DISK)
+    }
+
+    /// The total area of the mobile disks (half small, half large; one more small for odd N).
+    pub fn disk_area(&self) -> f64 {
+        let (r1, r2) = self.radii;
+        std::f64::consts::PI * (self.n.div_ceil(2) as f64 * r1 * r1 + (self.n / 2) as f64 * r2 * r2)
+    }
+
+    /// The wall radius the first placement uses (the target's, or from Φ, or from
+    /// `phi_start` for a pressure target).
+    pub fn start_r_out(&self) -> f64 {
+        match self.target {
+            Target::ROut(r) => r,
+            Target::Phi(phi) => r_out_for_phi(self.disk_area(), self.r_in, phi),
+            Target::Pressure { .. } => r_out_for_phi(self.disk_area(), self.r_in, self.phi_start),
+        }
+    }
+
+    /// Check every parameter before any work (and before any allocation), naming what is
+    /// wrong and why: N, the radii, the target (a pressure the contact law can describe; a
+    /// wall radius that leaves room for the disks, Φ ≤ 1), the contact law, the minimiser
+    /// and the preparation's dynamics.
+    pub fn validate(&self) -> Result<(), PackingError> {
+        let bad = |m: String| Err(PackingError::BadParameter(m));
+        if self.n == 0 {
+            return bad("n must be at least 1".into());
+        }
+        if self.n > MAX_DISKS {
+            return bad(format!(
+                "N = {} disks is more than the {MAX_DISKS} a packing may have (it would need about {:.1e} bytes of memory)",
+                self.n,
+                self.n as f64 * BYTES_PER_DISK as f64
+            ));
+        }
+        let (r1, r2) = self.radii;
+        if !(r1 > 0.0 && r2 > 0.0 && r1.is_finite() && r2.is_finite()) {
+            return bad(format!("radii must be positive, got {r1}, {r2}"));
+        }
+        if !(self.r_in > 0.0 && self.r_in.is_finite()) {
+            return bad(format!("r_in = {} must be positive", self.r_in));
+        }
+        if !(self.phi_start > 0.0 && self.phi_start < 1.0) {
+            return bad(format!("phi_start = {} must lie in (0, 1)", self.phi_start));
+        }
+        self.contact.validate()?;
+        self.fire
+            .validate()
+            .map_err(|e| PackingError::BadParameter(format!("minimiser: {e}")))?;
+        if let Dynamics::Dem(d) = &self.dynamics {
+            d.params
+                .validate()
+                .map_err(|e| PackingError::BadParameter(format!("preparation dynamics: {e}")))?;
+        }
+        let biggest = r1.max(r2);
+        let width_needed = 2.0 * biggest;
+        match self.target {
+            Target::ROut(r_out) => {
+                if !(r_out.is_finite() && r_out > self.r_in + width_needed) {
+                    return bad(format!(
+                        "the wall radius r_out = {r_out} leaves no room around the central disk (r_in = {}) for a disk of radius {biggest}: r_out must exceed {}",
+                        self.r_in,
+                        self.r_in + width_needed
+                    ));
+                }
+                let area = std::f64::consts::PI * (r_out * r_out - self.r_in * self.r_in);
+                let phi = self.disk_area() / area;
+                if phi > 1.0 {
+                    return bad(format!(
+                        "N = {} disks cover {:.4} but the annulus r_in = {}, r_out = {r_out} has area {:.4}: Φ = {phi:.3} > 1, the disks cannot fit: r_out must be at least {:.4} (Φ = 1), and Φ ≈ 0.85 needs r_out ≈ {:.4}",
+                        self.n,
+                        self.disk_area(),
+                        self.r_in,
+                        area,
+                        r_out_for_phi(self.disk_area(), self.r_in, 1.0),
+                        r_out_for_phi(self.disk_area(), self.r_in, 0.85)
+                    ));
+                }
+            }
+            Target::Phi(phi) => {
+                if !(phi > 0.0 && phi < 1.0) {
+                    return bad(format!("Φ = {phi} must lie in (0, 1)"));
+                }
+            }
+            Target::Pressure { p, rel_tol } => {
+                if !(p > 0.0 && p.is_finite()) {
+                    return bad(format!("target pressure {p} must be positive"));
+                }
+                let p_max = MAX_PRESSURE_PER_KN * self.contact.kn;
+                if p > p_max {
+                    return bad(format!(
+                        "target pressure {p} is beyond what Hertz contacts describe: with k_n = {}, P = {p_max} already means overlaps of about a third of a disk radius (P ∝ k_n (δ/R)^{{3/2}}); give a pressure below {p_max}",
+                        self.contact.kn
+                    ));
+                }
+                if !(rel_tol > 0.0 && rel_tol < 1.0) {
+                    return bad(format!("pressure tolerance {rel_tol} must lie in (0, 1)"));
+                }
+                if self.dynamics != Dynamics::Fire {
+                    return bad(
+                        "the pressure search relaxes with FIRE; damped-dynamics preparation (the paper's route) needs a fixed wall radius or Φ".into(),
+                    );
+                }
+            }
+        }
+        if !matches!(self.target, Target::ROut(_)) {
+            // the wall radius is derived from N and Φ: too few disks for an annulus at least
+            // one large disk wide is a matter of N, not of a wall radius the user gave
+            let r_out = self.start_r_out();
+            if r_out <= self.r_in + width_needed {
+                let phi = match self.target {
+                    Target::Phi(phi) => phi,
+                    _ => self.phi_start,
+                };
+                let ring = std::f64::consts::PI
+                    * ((self.r_in + width_needed).powi(2) - self.r_in * self.r_in)
+                    * phi;
+                let mean = self.disk_area() / self.n as f64;
+                return bad(format!(
+                    "N = {} disks are too few: at Φ = {phi} they fill an annulus around the central disk (r_in = {}) narrower than one disk of radius {biggest}; use at least N = {}",
+                    self.n,
+                    self.r_in,
+                    (ring / mean).ceil() as u64 + 1
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One relaxation of the pressure search.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PressureStep {
@@ -106,7 +255,7 @@ pub fn r_out_for_phi(disk_area: f64, r_in: f64, phi: f64) -> f64 {
     (disk_area / (std::f64::consts::PI * phi) + r_in * r_in).sqrt()
 }
 
-/// Seeded uniform random placement (physics.md §3.1): centres uniform in area, within
+/// Seeded uniform random placement (physics.md §3): centres uniform in area, within
 /// r_out − R_i of the origin and outside r_in + R_i; half small, half large disks
 /// (one more small for odd N); disks then ordered along a Morton curve.
 pub fn random_placement(
@@ -150,41 +299,9 @@ pub fn pack(
     params: &PackParams,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Packing, PackingError> {
-    if params.n == 0 {
-        return Err(PackingError::BadParameter("n must be at least 1".into()));
-    }
+    params.validate()?;
     let (r1, r2) = params.radii;
-    let disk_area = std::f64::consts::PI
-        * (params.n.div_ceil(2) as f64 * r1 * r1 + (params.n / 2) as f64 * r2 * r2);
-    let r_out0 = match params.target {
-        Target::ROut(r) => r,
-        Target::Phi(phi) => {
-            if !(phi > 0.0 && phi < 1.0) {
-                return Err(PackingError::BadParameter(format!(
-                    "Φ = {phi} must lie in (0, 1)"
-                )));
-            }
-            r_out_for_phi(disk_area, params.r_in, phi)
-        }
-        Target::Pressure { p, rel_tol } => {
-            if !(p > 0.0 && p.is_finite()) {
-                return Err(PackingError::BadParameter(format!(
-                    "target pressure {p} must be positive"
-                )));
-            }
-            if !(rel_tol > 0.0 && rel_tol < 1.0) {
-                return Err(PackingError::BadParameter(format!(
-                    "pressure tolerance {rel_tol} must lie in (0, 1)"
-                )));
-            }
-            r_out_for_phi(disk_area, params.r_in, params.phi_start)
-        }
-    };
-    if matches!(params.target, Target::Pressure { .. }) && params.dynamics != Dynamics::Fire {
-        return Err(PackingError::BadParameter(
-            "the pressure search relaxes with FIRE; damped-dynamics preparation (the paper's route) needs a fixed wall radius or Φ".into(),
-        ));
-    }
+    let r_out0 = params.start_r_out();
     let mut cfg = random_placement(params.n, params.radii, params.r_in, r_out0, params.seed)?;
     let mut relaxations = vec![
         relax_dynamics(
