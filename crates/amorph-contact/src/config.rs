@@ -44,6 +44,17 @@ pub enum ContactError {
     /// A contact parameter is out of range.
     #[error("bad contact parameter: {0}")]
     BadParameter(String),
+    /// The forces are NaN or infinite (two disks at the same position, or a corrupt
+    /// state): no observable of such a state means anything.
+    #[error("non-finite forces on {count} disk(s), first disk {first} (0-based){why}")]
+    NonFiniteForces {
+        /// How many disks have a non-finite force.
+        count: usize,
+        /// The first of them (0-based).
+        first: usize,
+        /// What is known of the cause (e.g. ": disks 0 and 1 are at the same position").
+        why: String,
+    },
 }
 
 /// A configuration of N mobile disks in the annulus r_in < |x| < r_out.

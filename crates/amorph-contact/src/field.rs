@@ -26,7 +26,7 @@ pub enum WallReff {
 
 /// Parameters of the contact engine.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ContactParams {
     /// Hertz stiffness k_n (default 2·10^5, the paper's).
     pub kn: f64,

@@ -64,4 +64,4 @@ pub use damped::{DISK_MASS, NormalDamping};
 pub use field::{CHUNK, ContactParams, ForceField, Kernel, Totals, WallReff};
 pub use hertz::{hertz_energy, hertz_force};
 pub use neighbour::NeighbourList;
-pub use observe::{Observables, brute_force_contacts, observe};
+pub use observe::{Observables, brute_force_contacts, check_finite_forces, observe};

@@ -50,6 +50,7 @@ pub fn observe(
     let mut ff = ForceField::new(cfg, params)?;
     let mut forces = vec![DVec2::ZERO; cfg.n()];
     let t = ff.compute(&cfg.pos, &mut forces);
+    check_finite_forces(cfg, &forces)?;
     let counts = ff.contact_counts(&cfg.pos);
     let n = cfg.n();
     let area = cfg.area();
@@ -98,6 +99,42 @@ pub fn observe(
     Ok((obs, counts))
 }
 
+/// An error naming the disks whose force is not finite, and the disk sitting on the
+/// first of them if there is one (the usual cause: two disks at the same position).
+pub fn check_finite_forces(cfg: &Config, forces: &[DVec2]) -> Result<(), ContactError> {
+    let bad: Vec<usize> = (0..forces.len())
+        .filter(|&i| !forces[i].is_finite())
+        .collect();
+    let Some(&first) = bad.first() else {
+        return Ok(());
+    };
+    let p = cfg.pos[first];
+    let why = bad
+        .iter()
+        .copied()
+        .find(|&j| j != first && cfg.pos[j] == p)
+        .map_or_else(
+            || {
+                if p == DVec2::ZERO {
+                    format!(": disk {first} is at the centre of the central disk")
+                } else {
+                    String::new()
+                }
+            },
+            |j| {
+                format!(
+                    ": disks {first} and {j} are at the same position ({}, {})",
+                    p.x, p.y
+                )
+            },
+        );
+    Err(ContactError::NonFiniteForces {
+        count: bad.len(),
+        first,
+        why,
+    })
+}
+
 /// All overlapping disk–disk pairs (i < j) by an O(N²) search, for tests.
 pub fn brute_force_contacts(pos: &[DVec2], radius: &[f64]) -> Vec<(u32, u32)> {
     let mut out = Vec::new();
@@ -110,4 +147,39 @@ pub fn brute_force_contacts(pos: &[DVec2], radius: &[f64]) -> Vec<(u32, u32)> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two disks at one place give 0/0 forces: `observe` refuses the state, naming both
+    /// disks, instead of reporting an F_max that skipped the NaNs.
+    #[test]
+    fn non_finite_forces_are_an_error_naming_the_disks() {
+        let at = DVec2::new(1.5, 0.0);
+        let cfg = Config::new(
+            vec![at, DVec2::new(-1.5, 0.2), at],
+            vec![0.45; 3],
+            0.65,
+            3.0,
+        )
+        .unwrap();
+        match observe(&cfg, ContactParams::default()) {
+            Err(
+                e @ ContactError::NonFiniteForces {
+                    count: 2, first: 0, ..
+                },
+            ) => {
+                let m = e.to_string();
+                assert!(
+                    m.contains("disks 0 and 2") && m.contains("same position"),
+                    "{m}"
+                );
+            }
+            other => panic!("expected NonFiniteForces, got {other:?}"),
+        }
+        let fine = Config::new(vec![at, DVec2::new(-1.5, 0.2)], vec![0.45; 2], 0.65, 3.0).unwrap();
+        assert!(observe(&fine, ContactParams::default()).is_ok());
+    }
 }
