@@ -41,6 +41,16 @@ const GL5: [(f64, f64); 5] = [
     (0.953_089_922_969_332, 0.118_463_442_528_094_54),
 ];
 
+/// The error of a λ̃ so large that a screening eigenvalue (∝ 1/(λ̃ + 2)) is lost to
+/// round-off (there is no Bessel function of argument 0 to build the mode from).
+fn lambda_too_large(lambda: f64) -> ContinuumError {
+    ContinuumError::InvalidParameter {
+        name: "lambda",
+        value: lambda,
+        reason: "λ̃ is so large that an eigenvalue of the screening matrix (∝ 1/(λ̃ + 2)) vanishes to round-off; the solver needs λ̃ below about 1e12 (physical values are O(1); the fit searches (-0.9, 20))",
+    }
+}
+
 fn bessel_err(what: &str, z: C, e: cb::Error) -> ContinuumError {
     ContinuumError::Numerical(format!("{what}({z}) failed: {e}"))
 }
@@ -202,6 +212,11 @@ impl Solution {
         let sq = C::new(disc, 0.0).sqrt();
         let mu1 = C::new(tr / 2.0, 0.0) + sq / 2.0;
         let mu2 = C::new(tr / 2.0, 0.0) - sq / 2.0;
+        if !(mu1.norm() > 0.0 && mu2.norm() > 0.0 && mu1.is_finite() && mu2.is_finite()) {
+            // det M = (κe⁴ + (s κo²)²)/(λ̃ + 2): for a huge λ̃ the small eigenvalue is lost
+            // to round-off, and no Bessel function of argument 0 exists
+            return Err(lambda_too_large(params.lambda));
+        }
         let gap = sq.norm();
         let scale = mu1.norm().max(mu2.norm());
         let m = [[a, -b], [c, d]];
@@ -260,6 +275,9 @@ impl Solution {
     }
 
     fn even(params: &Params, geom: &Geometry, bc: Bc, k: f64) -> Result<Solution, ContinuumError> {
+        if !(k > 0.0 && k.is_finite()) {
+            return Err(lambda_too_large(params.lambda));
+        }
         let f = |r: f64| -> Result<(f64, f64), ContinuumError> {
             let z = C::new(k * r, 0.0);
             let j = cb::besselj(1.0, z).map_err(|e| bessel_err("J1", z, e))?;

@@ -7,7 +7,7 @@
 #[non_exhaustive]
 pub enum ContinuumError {
     /// A model parameter is outside its allowed range.
-    #[error("invalid parameter {name} = {value}: {reason}")]
+    #[error("invalid parameter {name} = {value:?}: {reason}")]
     InvalidParameter {
         /// The parameter's name as in the docs (e.g. `lambda`).
         name: &'static str,

@@ -1,4 +1,4 @@
-//! Fitting (κe, κo, s, λ̃) to a measured angle-averaged profile (physics.md §5).
+//! Fitting (κe, κo, s, λ̃) to a measured angle-averaged profile (physics.md §6).
 //!
 //! Objective: χ² = Σ_bins [(d_r^model − d_r)/err_r]² + [(d_θ^model − d_θ)/err_θ]², the model
 //! being [`Solution`] with the imposed d0. The landscape is multimodal (oscillatory Bessel
@@ -107,7 +107,11 @@ impl Profile {
 }
 
 /// Which tangential boundary conditions to fit with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+///
+/// Written as `"best"` or `{ fixed = { inner, outer } }`; read also from the spellings of
+/// the CLI's `--bc` (`"best"`, `"free"`, `"dirichlet"`, `"INNER,OUTER"` such as
+/// `"dirichlet,free"`, any case), so a run file and the command line take the same values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BcChoice {
     /// One fixed choice.
@@ -116,9 +120,61 @@ pub enum BcChoice {
     Best,
 }
 
+impl std::str::FromStr for BcChoice {
+    type Err = ContinuumError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s.trim().eq_ignore_ascii_case("best") {
+            return Ok(BcChoice::Best);
+        }
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        match parts.as_slice() {
+            [one] => Ok(BcChoice::Fixed(Bc::both(one.parse()?))),
+            [a, b] => Ok(BcChoice::Fixed(Bc {
+                inner: a.parse()?,
+                outer: b.parse()?,
+            })),
+            _ => Err(ContinuumError::InvalidGeometry(format!(
+                "boundary conditions {s:?}: use best, free, dirichlet or INNER,OUTER (e.g. dirichlet,free)"
+            ))),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for BcChoice {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        /// The derived form, `"best"` or `{ fixed = { inner, outer } }`.
+        #[derive(Deserialize)]
+        #[serde(rename_all = "snake_case", deny_unknown_fields)]
+        enum Tagged {
+            Fixed(Bc),
+            Best,
+        }
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = BcChoice;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "\"best\", \"free\", \"dirichlet\", \"INNER,OUTER\" or { fixed = { inner, outer } }",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<BcChoice, E> {
+                s.parse().map_err(E::custom)
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<BcChoice, A::Error> {
+                let t = Tagged::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(match t {
+                    Tagged::Fixed(bc) => BcChoice::Fixed(bc),
+                    Tagged::Best => BcChoice::Best,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// Options of the fit. `Default` gives the settings used by the cycle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct FitOptions {
     /// Boundary conditions (default: choose by the data).
     pub bc: BcChoice,
@@ -159,7 +215,9 @@ impl Default for FitOptions {
 }
 
 impl FitOptions {
-    fn validate(&self) -> Result<(), ContinuumError> {
+    /// Check the options (grid sizes, bounds), naming the first bad one: callers validate
+    /// before any work, and [`fit`] checks again.
+    pub fn validate(&self) -> Result<(), ContinuumError> {
         let bad = |name: &'static str, value: f64, reason: &'static str| {
             Err(ContinuumError::InvalidParameter {
                 name,
@@ -855,6 +913,61 @@ pub fn fit_all_bc(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn bc_choice_reads_the_cli_spellings_and_its_own_form() {
+        use super::{Bc, BcChoice, ThetaBc};
+        let fixed = |i, o| BcChoice::Fixed(Bc { inner: i, outer: o });
+        let (d, f) = (ThetaBc::Dirichlet, ThetaBc::Free);
+        for (text, want) in [
+            ("\"best\"", BcChoice::Best),
+            ("\"Best\"", BcChoice::Best),
+            ("\"free\"", fixed(f, f)),
+            ("\"Dirichlet\"", fixed(d, d)),
+            ("\"dirichlet,free\"", fixed(d, f)),
+            ("\"free , DIRICHLET\"", fixed(f, d)),
+            (
+                r#"{"fixed":{"inner":"dirichlet","outer":"free"}}"#,
+                fixed(d, f),
+            ),
+            (
+                r#"{"fixed":{"inner":"Free","outer":"traction-free"}}"#,
+                fixed(f, f),
+            ),
+        ] {
+            let got: BcChoice =
+                serde_json::from_str(text).unwrap_or_else(|e| panic!("{text}: {e}"));
+            assert_eq!(got, want, "{text}");
+            // what is written reads back
+            let back: BcChoice =
+                serde_json::from_str(&serde_json::to_string(&got).unwrap()).unwrap();
+            assert_eq!(back, got);
+            if let Some(s) = text.strip_prefix('"').and_then(|t| t.strip_suffix('"')) {
+                assert_eq!(s.parse::<BcChoice>().unwrap(), want);
+            }
+        }
+        for bad in [
+            "\"sticky\"",
+            "\"free,free,free\"",
+            r#"{"fixed":{"inner":"free","outer":"free","x":1}}"#,
+            r#"{"loose":{}}"#,
+        ] {
+            assert!(serde_json::from_str::<BcChoice>(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn fit_options_refuse_unknown_keys_and_bad_sizes_by_name() {
+        use super::FitOptions;
+        let e = serde_json::from_str::<FitOptions>(r#"{"kapa_max":1}"#).unwrap_err();
+        assert!(e.to_string().contains("kapa_max"), "{e}");
+        let o = FitOptions {
+            n_kappa: 0,
+            ..FitOptions::default()
+        };
+        assert!(o.validate().unwrap_err().to_string().contains("n_kappa"));
+        assert!(FitOptions::default().validate().is_ok());
+    }
+
     use super::*;
 
     /// The χ²(3) survival function matches known quantiles (scipy.stats.chi2.sf).

@@ -153,7 +153,9 @@ impl Geometry {
 }
 
 /// Tangential boundary condition at one wall.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+///
+/// Written in lowercase; read with the CLI's spellings (any case, `traction-free`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ThetaBc {
     /// d_θ = 0 (the wall grips).
@@ -173,6 +175,13 @@ impl ThetaBc {
     }
 }
 
+impl<'de> Deserialize<'de> for ThetaBc {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = std::borrow::Cow::<str>::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 impl std::str::FromStr for ThetaBc {
     type Err = ContinuumError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
@@ -188,6 +197,7 @@ impl std::str::FromStr for ThetaBc {
 
 /// Tangential boundary conditions at the inner and outer wall.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct Bc {
     /// At r_in.
     pub inner: ThetaBc,

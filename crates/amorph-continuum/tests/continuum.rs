@@ -658,3 +658,26 @@ fn fit_errors_and_serde() {
         assert!((a - b).abs() <= 1e-14 * b.abs());
     }
 }
+
+/// A λ̃ so large that a screening eigenvalue is lost to round-off is refused naming λ̃
+/// (it used to fail inside the Bessel functions with `H1(0+0i) failed`).
+#[test]
+fn a_huge_lambda_is_named() {
+    let geom = Geometry {
+        r_in: 0.65,
+        r_out: 30.0,
+        d0: 0.1,
+    };
+    for (ko, lambda) in [(0.14, 1e300), (0.14, 1e20), (0.3, 1e30)] {
+        let p = Params {
+            kappa_e: 0.07,
+            kappa_o: ko,
+            chirality: Chirality::Positive,
+            lambda,
+        };
+        let e = Solution::new(&p, &geom, Bc::default()).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("lambda") && msg.contains("λ̃"), "{msg}");
+        assert!(!msg.contains("H1"), "{msg}");
+    }
+}
