@@ -28,6 +28,41 @@ impl Default for InertialParams {
     }
 }
 
+impl InertialParams {
+    /// Check that γ ≥ 0, the duration ≥ 0 and the time step > 0 are finite, with at
+    /// most 10⁹ steps, naming the bad value.
+    pub fn validate(&self) -> Result<(), DynamicsError> {
+        let bad = |m: String| Err(DynamicsError::BadParameter(m));
+        if !(self.gamma >= 0.0 && self.gamma.is_finite()) {
+            return bad(format!(
+                "inertial damping γ = {} must be finite and ≥ 0",
+                self.gamma
+            ));
+        }
+        if !(self.time >= 0.0 && self.time.is_finite()) {
+            return bad(format!(
+                "inertial time {} must be finite and ≥ 0",
+                self.time
+            ));
+        }
+        if !(self.dt > 0.0 && self.dt.is_finite()) {
+            return bad(format!(
+                "inertial time step {} must be positive and finite",
+                self.dt
+            ));
+        }
+        if self.time / self.dt > 1e9 {
+            return bad(format!(
+                "inertial time {} at dt = {} is {:.1e} steps, more than 10^9",
+                self.time,
+                self.dt,
+                self.time / self.dt
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// What a fixed-time stage did.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MdReport {
@@ -65,4 +100,48 @@ pub fn damped_md(
         steps,
         kinetic_energy: rep.kinetic_energy,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_inertial_parameters_are_refused_by_name() {
+        assert!(InertialParams::default().validate().is_ok());
+        for (p, what) in [
+            (
+                InertialParams {
+                    gamma: -1.0,
+                    ..Default::default()
+                },
+                "γ = -1",
+            ),
+            (
+                InertialParams {
+                    dt: 0.0,
+                    ..Default::default()
+                },
+                "time step 0",
+            ),
+            (
+                InertialParams {
+                    time: f64::NAN,
+                    ..Default::default()
+                },
+                "inertial time NaN",
+            ),
+            (
+                InertialParams {
+                    time: 1e9,
+                    dt: 1e-3,
+                    ..Default::default()
+                },
+                "10^9",
+            ),
+        ] {
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains(what), "{p:?}: {e}");
+        }
+    }
 }

@@ -37,7 +37,8 @@ pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, Md
 pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
 pub use relax::{Progress, RelaxReport, relax, relax_with};
 pub use search::{
-    PackParams, Packing, PressureStep, Target, pack, r_out_for_phi, random_placement,
+    BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing, PressureStep, Target,
+    pack, r_out_for_phi, random_placement,
 };
 
 /// Errors of packing preparation.

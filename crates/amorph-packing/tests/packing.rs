@@ -382,3 +382,51 @@ fn relax_reports_progress_inside_and_outside_the_pool() {
     assert!(s1.iter().all(|s| s.0 == "t"));
     assert!(s1.last().unwrap().2 < 1e-6);
 }
+
+/// Every parameter is checked before any work or allocation, with the reason in terms of
+/// what the user gave (issue 10: Φ > 1 after a fixed r_out, too few disks for an annulus,
+/// an unreachable pressure, an N whose memory cannot exist).
+#[test]
+fn pack_params_are_validated_with_reasons() {
+    use amorph_packing::{MAX_DISKS, PackParams, Target, pack};
+    let msg = |p: &PackParams| p.validate().unwrap_err().to_string();
+    assert!(PackParams::default().validate().is_ok());
+    let p = PackParams {
+        n: 100,
+        target: Target::ROut(3.0),
+        ..PackParams::default()
+    };
+    let m = msg(&p);
+    assert!(m.contains("Φ = ") && m.contains("cannot fit"), "{m}");
+    // pack refuses it before placing a disk
+    assert!(
+        pack(&p, &mut |_| {})
+            .unwrap_err()
+            .to_string()
+            .contains("cannot fit")
+    );
+    for n in [1, 3, 5] {
+        let m = msg(&PackParams {
+            n,
+            ..PackParams::default()
+        });
+        assert!(m.contains("too few") && !m.contains("r_out ="), "{m}");
+    }
+    let m = msg(&PackParams {
+        target: Target::Pressure {
+            p: 1e12,
+            rel_tol: 0.01,
+        },
+        ..PackParams::default()
+    });
+    assert!(m.contains("Hertz") && !m.contains("tol"), "{m}");
+    for n in [MAX_DISKS + 1, usize::MAX] {
+        let p = PackParams {
+            n,
+            ..PackParams::default()
+        };
+        assert!(msg(&p).contains("memory"));
+        // no capacity overflow, no abort: an error
+        assert!(pack(&p, &mut |_| {}).is_err());
+    }
+}
