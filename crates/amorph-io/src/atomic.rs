@@ -111,6 +111,32 @@ pub(crate) fn check_stdout(binary: bool, terminal: bool) -> Result<(), IoError> 
     Ok(())
 }
 
+/// The name of the temporary file one atomic write of `name` by process `pid` uses
+/// (`.NAME.PID.K.tmp`); [`is_temporary_name`] recognises it.
+fn temporary_name(name: &str, pid: u32, k: u64) -> String {
+    format!(".{name}.{pid}.{k}.tmp")
+}
+
+/// Whether a file name is that of an atomic write's temporary file (`.NAME.PID.K.tmp`), as
+/// a killed writer leaves them behind: a run that resumes removes them.
+pub fn is_temporary_name(file_name: &str) -> bool {
+    let Some(inner) = file_name
+        .strip_prefix('.')
+        .and_then(|s| s.strip_suffix(".tmp"))
+    else {
+        return false;
+    };
+    let mut parts = inner.rsplitn(3, '.');
+    let (Some(k), Some(pid), Some(name)) = (parts.next(), parts.next(), parts.next()) else {
+        return false;
+    };
+    !name.is_empty()
+        && !k.is_empty()
+        && !pid.is_empty()
+        && k.bytes().all(|b| b.is_ascii_digit())
+        && pid.bytes().all(|b| b.is_ascii_digit())
+}
+
 fn replace_atomically(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let name = path.file_name().ok_or_else(|| IoError::Io {
         action: "write",
@@ -125,10 +151,10 @@ fn replace_atomically(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     // one directory never share a temporary file
     let (tmp, mut file) = loop {
         let k = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-        let tmp = dir.join(format!(
-            ".{}.{}.{k}.tmp",
-            name.to_string_lossy(),
-            std::process::id()
+        let tmp = dir.join(temporary_name(
+            &name.to_string_lossy(),
+            std::process::id(),
+            k,
         ));
         match fs::OpenOptions::new()
             .write(true)
@@ -166,6 +192,24 @@ pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn temporary_names_are_recognised_and_nothing_else() {
+        assert!(is_temporary_name(&temporary_name("prepared.cbor", 4242, 7)));
+        assert!(is_temporary_name(".results.json.1.0.tmp"));
+        for other in [
+            "prepared.cbor",
+            ".lock",
+            "x.tmp",
+            ".x.tmp",
+            ".x.1.tmp",
+            ".x.a.1.tmp",
+            "..1.2.tmp",
+            ".x.1.2.tmpx",
+        ] {
+            assert!(!is_temporary_name(other), "{other}");
+        }
+    }
 
     #[test]
     fn binary_output_is_refused_on_a_terminal_only() {

@@ -74,6 +74,22 @@ pub fn check_config(cfg: &Config, names: &DiskNames) -> Result<(), String> {
             ));
         }
     }
+    // two disks at exactly the same place: the contact normal is 0/0, every force NaN
+    let mut order: Vec<usize> = (0..cfg.n()).collect();
+    order.sort_by(|&a, &b| {
+        let (p, q) = (cfg.pos[a], cfg.pos[b]);
+        p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y))
+    });
+    if let Some(w) = order.windows(2).find(|w| cfg.pos[w[0]] == cfg.pos[w[1]]) {
+        let (i, j) = (w[0].min(w[1]), w[0].max(w[1]));
+        return Err(format!(
+            "{} and {} are at the same position ({}, {}); the force between them has no direction",
+            names.name(i),
+            names.name(j),
+            cfg.pos[i].x,
+            cfg.pos[i].y
+        ));
+    }
     Ok(())
 }
 

@@ -115,7 +115,7 @@ mod profile;
 mod xyz;
 
 pub use any::{Format, Loaded, read_any, write_any, write_any_with};
-pub use atomic::{is_stdout, write_atomic, write_output};
+pub use atomic::{is_stdout, is_temporary_name, write_atomic, write_output};
 pub use cbor::{
     CHECKSUM_KEY, CONFIG_FORMAT_VERSION, CONFIG_MAGIC, ConfigFile, Metadata, decode_cbor_versioned,
     decode_config, encode_cbor_checked, encode_config, read_cbor, read_cbor_versioned, read_config,
