@@ -1,4 +1,4 @@
-//! End-to-end tests of the inflation–deflation cycle (physics.md §3, §6) through
+//! End-to-end tests of the inflation–deflation cycle (physics.md §4, §7) through
 //! `amorph_cycle::run_cycle`: outputs and the stable results.json interface, energy
 //! bookkeeping checked against the stored configurations, the pressure dependence,
 //! thread-count determinism, interrupt/resume, and the displacement fields.
@@ -96,7 +96,7 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 
 // ------------------------------------------------------------------ 1, 2, 6: one run
 
-/// μ as physics.md §6 defines it, recomputed from the row's stored fit: the inflated
+/// μ as physics.md §8 defines it, recomputed from the row's stored fit: the inflated
 /// central-disk force per unit length of the original r_in, ΔP_in = −μ σ̂_rr(r_in).
 /// NaN when that is not a positive finite number (the documented NaN case besides a
 /// failed fit).
@@ -572,10 +572,10 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
         params(N, REF_SEED, P_HIGH, &[0.1, 0.2]),
     ] {
         match run_cycle(&other_params, &dir, true, &mut go) {
-            Err(CycleError::Directory(msg)) => {
-                assert!(msg.contains("different parameters"), "{msg}")
+            Err(e @ CycleError::ParamsMismatch { .. }) => {
+                assert!(e.to_string().contains("different parameters"), "{e}")
             }
-            other => panic!("expected a Directory error, got {other:?}"),
+            other => panic!("expected a ParamsMismatch error, got {other:?}"),
         }
     }
     assert!(!dir.join("results.json").exists());

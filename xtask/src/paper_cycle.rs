@@ -45,6 +45,7 @@ fn progress_printer() -> impl FnMut(&CycleEvent) -> ControlFlow<()> {
             CycleEvent::Stage(s) => eprintln!("  stage {s} ..."),
             CycleEvent::Resumed(s) => eprintln!("  stage {s}: from checkpoint"),
             CycleEvent::Done(s, t) => eprintln!("  stage {s} done in {t:.1} s"),
+            CycleEvent::Note(m) => eprintln!("  {m}"),
             CycleEvent::Relax(Progress {
                 stage,
                 step,
@@ -69,8 +70,8 @@ fn run(params: &CycleParams, dir: &Path, fresh: bool) -> anyhow::Result<(CycleRe
     let t0 = Instant::now();
     let mut printer = progress_printer();
     let res = run_cycle(params, dir, resume, &mut printer).or_else(|e| match e {
-        amorph_cycle::CycleError::Directory(msg) if msg.contains("different parameters") => {
-            eprintln!("  {msg}: starting afresh");
+        e @ amorph_cycle::CycleError::ParamsMismatch { .. } => {
+            eprintln!("  {e}: starting afresh");
             std::fs::remove_dir_all(dir)?;
             run_cycle(params, dir, false, &mut printer).map_err(anyhow::Error::from)
         }
@@ -191,7 +192,7 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
         md,
         "Ours: N = {n}, seed {}, P_b = {:.4} (target 0.41), r_out = {:.3}, Φ = {:.5}, wall time {secs:.0} s; \
          relaxation after each radius change: {} (chosen from the protocol study, docs/results.md). \
-         Paper: N = 80,000. κ^Th: the paper's numbers only (its selection principle is not implemented, physics.md §5). \
+         Paper: N = 80,000. κ^Th: the paper's numbers only (its selection principle is not implemented, physics.md §6). \
          ΔP % = 100 (P_b − P_f)/P_b (the paper's P_b = 0.41): the paper's E tracks its P, so ΔP % is the like-for-like comparison.\n",
         args.seed,
         res.prepared.pressure,
@@ -408,7 +409,7 @@ pub fn dissipation(args: &PaperArgs) -> anyhow::Result<()> {
         .iter()
         .map(|g| (g.r_in, g.r_out))
         .collect();
-    // N is chosen so Φ matches the (0.65, 172) packing (physics.md §3); reduced runs
+    // N is chosen so Φ matches the (0.65, 172) packing (physics.md §10, item 5); reduced runs
     // scale every r_out by √(n/80,000)
     let n_ref = args.n.unwrap_or(if args.full { 80_000 } else { 1500 });
     let scale = (n_ref as f64 / 80_000.0).sqrt();

@@ -73,9 +73,22 @@ pub enum CycleError {
     /// A parameter is out of range.
     #[error("bad cycle parameter: {0}")]
     BadParameter(String),
-    /// The run directory holds another run.
+    /// The run directory holds another run, or something that is not a run.
     #[error("{0}")]
     Directory(String),
+    /// A checkpoint was made with other parameters than this run's (so resuming from it
+    /// would mix two runs).
+    #[error(
+        "checkpoint {} was made with different parameters; use another --out, or delete the directory to start over",
+        path.display()
+    )]
+    ParamsMismatch {
+        /// The checkpoint.
+        path: PathBuf,
+    },
+    /// Another process writes the run directory, or its lock cannot be taken.
+    #[error("{0}")]
+    Locked(String),
     /// The caller asked to stop (progress callback returned Break); finished stages are
     /// checkpointed.
     #[error("stopped after stage {0}; rerun with --resume to continue")]
@@ -96,6 +109,9 @@ pub enum CycleEvent<'a> {
     Relax(&'a Progress<'a>),
     /// A stage finished (wall seconds).
     Done(&'a str, f64),
+    /// Something the user should know that is not an error (a stale lock taken over,
+    /// leftover temporary files removed).
+    Note(&'a str),
 }
 
 /// The fit of one leg.
@@ -150,10 +166,10 @@ pub struct Row {
     /// λ̃.
     #[serde(deserialize_with = "f64_or_nan")]
     pub lambda: f64,
-    /// Shear modulus from the central-disk force (physics.md §6); NaN if not obtainable.
+    /// Shear modulus from the central-disk force (physics.md §8); NaN if not obtainable.
     #[serde(deserialize_with = "f64_or_nan")]
     pub mu: f64,
-    /// I from the measured profiles (physics.md §6), with μ and the fitted chirality.
+    /// I from the measured profiles (physics.md §7), with μ and the fitted chirality.
     #[serde(deserialize_with = "f64_or_nan")]
     pub dissipation_integral: f64,
     /// χ²/dof of the inflation-leg fit.
@@ -298,10 +314,7 @@ impl Ctx<'_, '_> {
             c.params == *self.params
         };
         if !same {
-            return Err(CycleError::Directory(format!(
-                "checkpoint {} was made with different parameters; use another --out, or delete the directory to start over",
-                path.display()
-            )));
+            return Err(CycleError::ParamsMismatch { path });
         }
         let _ = (self.events)(&CycleEvent::Resumed(stage));
         Ok(Some(c))
@@ -444,38 +457,90 @@ fn fit_leg(profile: &Profile, geometry: Geometry, opts: &FitOptions) -> LegFit {
     }
 }
 
-fn validate(params: &CycleParams) -> Result<(), CycleError> {
-    for (what, d) in [
-        ("cycle", &params.dynamics),
-        ("preparation", &params.pack.dynamics),
-    ] {
-        if let Dynamics::Dem(d) = d {
-            d.params
-                .validate()
-                .map_err(|e| CycleError::BadParameter(format!("{what} dynamics: {e}")))?;
+/// The label of an inflation's stages and files (`eps-0.1500`).
+pub fn stage_tag(eps: f64) -> String {
+    format!("eps-{eps:.4}")
+}
+
+/// Check the whole of `params` before any work: the preparation (N, radii, target, contact
+/// law, minimiser, its dynamics), the cycle's dynamics, the inertial stage, the inflations
+/// (each in (0, 1), with distinct stage labels), the sub-steps, the bin width (against the
+/// annulus when its width is known) and the fit options.
+pub fn validate(params: &CycleParams) -> Result<(), CycleError> {
+    let bad = |m: String| Err(CycleError::BadParameter(m));
+    params
+        .pack
+        .validate()
+        .map_err(|e| CycleError::BadParameter(format!("preparation: {e}")))?;
+    if let Dynamics::Dem(d) = &params.dynamics {
+        d.params
+            .validate()
+            .map_err(|e| CycleError::BadParameter(format!("cycle dynamics: {e}")))?;
+        if let Some(h) = &d.handoff {
+            if !(h.f_max > 0.0 && h.f_max.is_finite())
+                || h.kinetic_per_disk.is_nan()
+                || h.kinetic_per_disk <= 0.0
+            {
+                return bad(format!(
+                    "cycle dynamics: the hand-off bounds f_max = {}, kinetic_per_disk = {} must be positive",
+                    h.f_max, h.kinetic_per_disk
+                ));
+            }
         }
+    }
+    if let Some(ip) = &params.inertial {
+        ip.validate()
+            .map_err(|e| CycleError::BadParameter(format!("inertial stage: {e}")))?;
     }
     if params.inflations.is_empty() {
-        return Err(CycleError::BadParameter(
-            "give at least one inflation".into(),
-        ));
+        return bad("give at least one inflation".into());
     }
+    let mut tags: Vec<(String, f64)> = Vec::new();
     for &e in &params.inflations {
-        if !(e > 0.0 && e < 10.0) {
-            return Err(CycleError::BadParameter(format!(
-                "inflation {e} must be a fraction in (0, 10), e.g. 0.15 for 15 %"
-            )));
+        if !(e > 0.0 && e < 1.0) {
+            return bad(format!(
+                "inflation {e} must be a fraction in (0, 1), e.g. 0.15 for 15 % (ε ≥ 1 would at least double the central disk, which then overlaps its neighbours by more than their size)"
+            ));
         }
+        let tag = stage_tag(e);
+        if let Some((_, other)) = tags.iter().find(|(t, _)| *t == tag) {
+            return bad(if *other == e {
+                format!("inflation {e} is given twice")
+            } else {
+                format!(
+                    "inflations {other} and {e} share the stage label {tag} (labels keep 4 decimals), so their files would overwrite each other: make them differ by at least 1e-4"
+                )
+            });
+        }
+        tags.push((tag, e));
     }
     if params.substeps == 0 {
-        return Err(CycleError::BadParameter(
-            "substeps must be at least 1".into(),
-        ));
+        return bad("substeps must be at least 1".into());
     }
-    if params.bin_width.is_nan() || params.bin_width <= 0.0 {
+    if !(params.bin_width > 0.0 && params.bin_width.is_finite()) {
+        return bad(format!("bin width {} must be positive", params.bin_width));
+    }
+    // the annulus is known for a fixed wall radius or Φ; for a pressure target it is at
+    // most as wide as at Φ = 0.5, far below jamming
+    let r_out = match params.pack.target {
+        amorph_packing::Target::Pressure { .. } => {
+            amorph_packing::r_out_for_phi(params.pack.disk_area(), params.pack.r_in, 0.5)
+        }
+        _ => params.pack.start_r_out(),
+    };
+    check_bin_width(params.bin_width, params.pack.r_in, r_out)?;
+    params
+        .fit
+        .validate()
+        .map_err(|e| CycleError::BadParameter(format!("fit options: {e}")))?;
+    Ok(())
+}
+
+fn check_bin_width(w: f64, r_in: f64, r_out: f64) -> Result<(), CycleError> {
+    if w > r_out - r_in {
         return Err(CycleError::BadParameter(format!(
-            "bin width {} must be positive",
-            params.bin_width
+            "bin width {w} is wider than the annulus (r_in = {r_in}, r_out = {r_out:.4}: {:.4} wide), so the profiles would have a single bin and no fit could be made; give a bin width of a few disk diameters (default 2.2)",
+            r_out - r_in
         )));
     }
     Ok(())
@@ -490,12 +555,24 @@ pub fn run_cycle(
     resume: bool,
     events: &mut dyn FnMut(&CycleEvent) -> ControlFlow<()>,
 ) -> Result<CycleResults, CycleError> {
+    // everything is checked before anything is created, so a refused run leaves nothing
     validate(params)?;
-    if !resume && dir.join("checkpoints").exists() {
-        return Err(CycleError::Directory(format!(
-            "{} already holds a run; pass --resume to continue it, or choose another --out",
-            dir.display()
-        )));
+    crate::lock::refuse_if_live(dir)?;
+    check_directory(dir, resume)?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CycleError::Directory(format!("cannot create {}: {e}", dir.display())))?;
+    // held until this function returns, on success or error
+    let _lock = crate::lock::RunLock::acquire(dir, &mut |m| {
+        let _ = events(&CycleEvent::Note(m));
+    })?;
+    if resume {
+        let removed = remove_stale_temporaries(dir);
+        if removed > 0 {
+            let _ = events(&CycleEvent::Note(&format!(
+                "removed {removed} temporary file(s) left by an interrupted write in {}",
+                dir.display()
+            )));
+        }
     }
     for sub in ["checkpoints", "configs", "profiles", "dissipation"] {
         std::fs::create_dir_all(dir.join(sub)).map_err(|e| {
@@ -550,10 +627,13 @@ pub fn run_cycle(
     let r_out = x_b.r_out;
     let area = x_b.area();
     let k = params.substeps;
+    // the pressure search decided the annulus: check the bins against it (the prepared
+    // packing is checkpointed, so a rerun with a narrower bin resumes from it)
+    check_bin_width(params.bin_width, r_in, r_out)?;
 
     let mut rows = Vec::new();
     for &eps in &params.inflations {
-        let tag = format!("eps-{eps:.4}");
+        let tag = stage_tag(eps);
         // 3: inflate (K sub-steps), relax
         let up: Vec<f64> = (1..=k)
             .map(|j| r_in * (1.0 + eps * j as f64 / k as f64))
@@ -654,7 +734,7 @@ pub fn run_cycle(
             Annulus::new(r_in, r_out).map_err(|e| CycleError::BadParameter(e.to_string()))?;
         // For I both legs are projected on the polar frame of the same positions (X_b), so
         // that an exactly reversible cycle (d2 = −d1 disk by disk) gives I = 0 exactly; the
-        // fitted profiles above use each leg's own reference positions (physics.md §3).
+        // fitted profiles above use each leg's own reference positions (physics.md §4).
         let prof2_b = polar_profile(&x_b.pos, &fields.d2, &mask, r_in, r_out, n_bins);
         let used: Vec<usize> = (0..n_bins).filter(|&b| prof1.count[b] > 0).collect();
         let pick = |v: &[f64]| used.iter().map(|&b| v[b]).collect::<Vec<f64>>();
@@ -771,6 +851,74 @@ pub fn run_cycle(
     Ok(results)
 }
 
+/// Whether `dir` holds a run (or the start of one): `checkpoints/`, `results.json` or a lock.
+pub fn is_run_directory(dir: &Path) -> bool {
+    dir.join("checkpoints").is_dir()
+        || dir.join("results.json").is_file()
+        || dir.join(crate::lock::LOCK_FILE).exists()
+}
+
+/// A run goes into a new or empty directory, or (with `resume`) into a run directory;
+/// never into a directory of other files, and never over a run without `resume`.
+fn check_directory(dir: &Path, resume: bool) -> Result<(), CycleError> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(CycleError::Directory(format!(
+            "{} exists and is not a directory; choose another --out",
+            dir.display()
+        )));
+    }
+    if !resume && (dir.join("checkpoints").exists() || dir.join("results.json").exists()) {
+        return Err(CycleError::Directory(format!(
+            "{} already holds a run; pass --resume to continue it, or choose another --out",
+            dir.display()
+        )));
+    }
+    if dir.is_dir() && !is_run_directory(dir) {
+        let mut entries = std::fs::read_dir(dir)
+            .map_err(|e| CycleError::Directory(format!("cannot read {}: {e}", dir.display())))?;
+        if let Some(first) = entries.next() {
+            let name = first.map_or_else(
+                |_| "?".into(),
+                |e| e.file_name().to_string_lossy().into_owned(),
+            );
+            return Err(CycleError::Directory(format!(
+                "{} is not empty (it holds {name:?}, …) and is not a run directory (no checkpoints/ or results.json): a run would mix its files with those; choose a new or empty --out",
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Remove the temporary files of atomic writes (`.NAME.PID.K.tmp`, amorph-io) that a
+/// killed run left in the run directory and its subdirectories; returns how many. Called
+/// with the lock held, so no live writer owns them.
+fn remove_stale_temporaries(dir: &Path) -> usize {
+    let mut removed = 0;
+    for d in [
+        dir.to_path_buf(),
+        dir.join("checkpoints"),
+        dir.join("configs"),
+        dir.join("profiles"),
+        dir.join("dissipation"),
+    ] {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            if io::is_temporary_name(&name)
+                && e.file_type().is_ok_and(|t| t.is_file())
+                && std::fs::remove_file(e.path()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+    }
+    removed
+}
+
 fn fire_steps(reps: &[RelaxReport]) -> u64 {
     reps.iter()
         .map(|r| r.fire.as_ref().map_or(0, |f| f.steps))
@@ -831,4 +979,100 @@ fn write_fit_curves(
     }
     io::write_fit_curves_csv(path, &c)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("amorph-run-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn refused(p: &CycleParams) -> String {
+        match validate(p) {
+            Err(CycleError::BadParameter(m)) => m,
+            other => panic!("expected a BadParameter, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_whole_run_is_validated_with_reasons() {
+        assert!(validate(&CycleParams::default()).is_ok());
+        let with = |f: &dyn Fn(&mut CycleParams)| {
+            let mut p = CycleParams::default();
+            f(&mut p);
+            p
+        };
+        for (p, what) in [
+            (with(&|p| p.fit.n_kappa = 0), "n_kappa"),
+            (
+                with(&|p| p.inflations = vec![0.10001, 0.10004]),
+                "eps-0.1000",
+            ),
+            (with(&|p| p.inflations = vec![0.1, 0.2, 0.1]), "twice"),
+            (with(&|p| p.inflations = vec![1.0]), "(0, 1)"),
+            (with(&|p| p.bin_width = 1e3), "wider than the annulus"),
+            (
+                with(&|p| {
+                    p.pack.target = amorph_packing::Target::ROut(12.0);
+                    p.pack.n = 300;
+                    p.bin_width = 12.0;
+                }),
+                "wider than the annulus",
+            ),
+            (
+                with(&|p| {
+                    p.inertial = Some(InertialParams {
+                        gamma: -1.0,
+                        ..Default::default()
+                    })
+                }),
+                "inertial",
+            ),
+            (with(&|p| p.pack.n = 3), "too few"),
+            (with(&|p| p.pack.contact.kn = -1.0), "k_n"),
+        ] {
+            let m = refused(&p);
+            assert!(m.contains(what), "{what}: {m}");
+        }
+    }
+
+    #[test]
+    fn a_refused_run_creates_nothing() {
+        let dir = scratch("refused");
+        let p = CycleParams {
+            fit: FitOptions {
+                n_kappa: 0,
+                ..FitOptions::default()
+            },
+            ..CycleParams::default()
+        };
+        let e = run_cycle(&p, &dir, false, &mut |_| ControlFlow::Continue(())).unwrap_err();
+        assert!(matches!(e, CycleError::BadParameter(_)), "{e}");
+        assert!(!dir.exists(), "a refused run left {}", dir.display());
+    }
+
+    #[test]
+    fn a_directory_of_other_files_is_not_a_run_directory() {
+        let dir = scratch("foreign");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("thesis.tex"), "mine").unwrap();
+        let e = run_cycle(&CycleParams::default(), &dir, false, &mut |_| {
+            ControlFlow::Continue(())
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("not a run directory"), "{e}");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        // nor with --resume
+        assert!(
+            run_cycle(&CycleParams::default(), &dir, true, &mut |_| {
+                ControlFlow::Continue(())
+            })
+            .is_err()
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
