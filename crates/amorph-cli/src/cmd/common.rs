@@ -62,6 +62,16 @@ pub fn positive_f64(s: &str) -> Result<f64, String> {
     }
 }
 
+/// Parse a finite number ≥ 0.
+pub fn non_negative_f64(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v >= 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("must be a finite number ≥ 0, got {v}"))
+    }
+}
+
 /// Parse a number strictly between 0 and 1.
 pub fn unit_fraction(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
@@ -149,6 +159,96 @@ pub fn relax_advice(e: &amorph_packing::PackingError) -> &'static str {
 /// The command line, for provenance.
 pub fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
+}
+
+/// Check, before any computation, that `path` can be written: `-` (standard output), an
+/// existing FIFO or device (written through), or a regular file (new or not) in an
+/// existing directory where a file can be created (probed with a temporary file, removed
+/// at once).
+pub fn check_output(path: &Path) -> anyhow::Result<()> {
+    if io::is_stdout(path) {
+        return Ok(());
+    }
+    if let Ok(m) = std::fs::metadata(path) {
+        if m.is_dir() {
+            anyhow::bail!(
+                "cannot write {}: it is a directory; give a file name",
+                path.display()
+            );
+        }
+        if !m.is_file() {
+            return Ok(()); // a FIFO or a device: written through
+        }
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        anyhow::bail!(
+            "cannot write {}: the directory {} does not exist (nothing was computed)",
+            path.display(),
+            dir.display()
+        );
+    }
+    let probe = dir.join(format!(".amorph-probe.{}.tmp", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => anyhow::bail!(
+            "cannot write {}: cannot create a file in {}: {e} (nothing was computed)",
+            path.display(),
+            dir.display()
+        ),
+    }
+}
+
+/// Memory this machine has for a new job, in bytes: `MemAvailable` + free swap from
+/// `/proc/meminfo` (None where it cannot be read).
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let field = |key: &str| -> Option<u64> {
+        text.lines()
+            .find_map(|l| l.strip_prefix(key))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            .map(|kb| kb * 1024)
+    };
+    Some(field("MemAvailable:")? + field("SwapFree:").unwrap_or(0))
+}
+
+/// Refuse a job whose estimated memory exceeds what the machine has (or, where that is
+/// unknown, 1 TiB), before anything is allocated: `what` says which size it is.
+pub fn check_memory(what: &str, bytes: f64) -> anyhow::Result<()> {
+    let (limit, whose) = match available_memory() {
+        Some(m) => (m as f64, "this machine has"),
+        None => (2f64.powi(40), "the limit where free memory is unknown is"),
+    };
+    if bytes > limit {
+        anyhow::bail!(
+            "{what} would need about {} of memory; {whose} {} available",
+            human_bytes(bytes),
+            human_bytes(limit)
+        );
+    }
+    Ok(())
+}
+
+/// `1.5 GB`, `320 TB`, … (decimal units).
+pub fn human_bytes(b: f64) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB", "ZB"];
+    let mut v = b;
+    let mut u = 0;
+    while v >= 1000.0 && u + 1 < units.len() {
+        v /= 1000.0;
+        u += 1;
+    }
+    format!("{v:.1} {}", units[u])
 }
 
 /// Write a configuration in `format`, atomically (`-`: standard output), with context on
@@ -251,12 +351,29 @@ pub struct GeometryArgs {
 }
 
 impl GeometryArgs {
-    /// The geometry (validated later by the solver, which names what is wrong).
-    pub fn geometry(&self) -> amorph_continuum::Geometry {
-        amorph_continuum::Geometry {
+    /// The geometry, checked (the solver's own check names what is wrong with the annulus);
+    /// `--d0 0` is refused: it imposes no displacement, so the solution is zero everywhere
+    /// and a fit has nothing to explain.
+    pub fn geometry(&self) -> anyhow::Result<amorph_continuum::Geometry> {
+        let g = amorph_continuum::Geometry {
             r_in: self.r_in,
             r_out: self.r_out,
             d0: self.d0,
+        };
+        g.validate()
+            .map_err(|e| anyhow::anyhow!("--r-in, --r-out, --d0: {e}"))?;
+        if g.d0 == 0.0 {
+            anyhow::bail!(
+                "--d0 0 imposes no displacement at r_in, so the solution is zero everywhere (and a fit has nothing to explain); give the imposed inflation, d0 = ε·r_in (e.g. 0.0975 for ε = 15 % of r_in = 0.65)"
+            );
         }
+        if g.d0.abs() >= g.r_out - g.r_in {
+            anyhow::bail!(
+                "--d0 {} is as large as the annulus is wide ({}): the central disk would reach the wall",
+                g.d0,
+                g.r_out - g.r_in
+            );
+        }
+        Ok(g)
     }
 }

@@ -1,4 +1,4 @@
-//! `amorph cycle`: the inflation–deflation cycle (physics.md §3, §5, §6).
+//! `amorph cycle`: the inflation–deflation cycle (physics.md §4, §6, §7).
 
 use std::ops::ControlFlow;
 use std::path::PathBuf;
@@ -17,7 +17,7 @@ pub struct CycleArgs {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Number of mobile disks.
-    #[arg(long, value_name = "N", value_parser = common::at_least_one)]
+    #[arg(long, value_name = "N", value_parser = common::at_least_one, allow_negative_numbers = true)]
     pub n: Option<usize>,
     /// Target virial pressure of the prepared packing (the wall radius is searched for).
     #[arg(long, value_name = "P", conflicts_with = "r_out", allow_negative_numbers = true, value_parser = common::positive_f64)]
@@ -26,10 +26,10 @@ pub struct CycleArgs {
     #[arg(long, value_name = "R", allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub r_out: Option<f64>,
     /// Relative tolerance of the pressure search.
-    #[arg(long, value_name = "TOL", value_parser = common::unit_fraction)]
+    #[arg(long, value_name = "TOL", value_parser = common::unit_fraction, allow_negative_numbers = true)]
     pub pressure_tol: Option<f64>,
     /// Central disk radius.
-    #[arg(long, value_name = "R", value_parser = common::positive_f64)]
+    #[arg(long, value_name = "R", value_parser = common::positive_f64, allow_negative_numbers = true)]
     pub r_in: Option<f64>,
     /// Inflations ε as fractions, comma separated (0.05 = 5 %).
     #[arg(
@@ -40,19 +40,19 @@ pub struct CycleArgs {
     )]
     pub inflation: Option<Vec<f64>>,
     /// Inflation applied in K relaxed sub-steps (1 = instantaneous, as in the paper).
-    #[arg(long, value_name = "K", value_parser = common::at_least_one)]
+    #[arg(long, value_name = "K", value_parser = common::at_least_one, allow_negative_numbers = true)]
     pub substeps: Option<usize>,
     /// Radial bin width of the profiles.
-    #[arg(long, value_name = "W", value_parser = common::positive_f64)]
+    #[arg(long, value_name = "W", value_parser = common::positive_f64, allow_negative_numbers = true)]
     pub bin_width: Option<f64>,
     /// Seed of the random placement.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Independent realisations: seeds S, S+1, …, each run into DIR/seed-S.
-    #[arg(long, value_name = "R", default_value_t = 1, value_parser = common::at_least_one)]
+    #[arg(long, value_name = "R", default_value_t = 1, value_parser = common::at_least_one, allow_negative_numbers = true)]
     pub realisations: usize,
     /// Force tolerance of every relaxation.
-    #[arg(long, value_name = "F", value_parser = common::positive_f64)]
+    #[arg(long, value_name = "F", value_parser = common::positive_f64, allow_negative_numbers = true)]
     pub f_tol: Option<f64>,
     /// Effective radius at the outer wall.
     #[arg(long, value_enum)]
@@ -62,7 +62,7 @@ pub struct CycleArgs {
     #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub inertial_time: Option<f64>,
     /// Damping rate γ of the damped-MD stage [default: 0.1].
-    #[arg(long, value_name = "G", requires = "inertial_time")]
+    #[arg(long, value_name = "G", requires = "inertial_time", allow_negative_numbers = true, value_parser = common::non_negative_f64)]
     pub inertial_gamma: Option<f64>,
     /// The relaxation after each radius change: FIRE (default) or damped dynamics.
     #[command(flatten)]
@@ -89,8 +89,12 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading run file {}", path.display()))?;
-            toml::from_str::<CycleParams>(&text).with_context(|| {
-                format!("run file {} is not a valid amorph run file", path.display())
+            toml::from_str::<CycleParams>(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "run file {} is not a valid amorph run file: {}",
+                    path.display(),
+                    run_file_error(&text, &e)
+                )
             })?
         }
         None => CycleParams::default(),
@@ -162,6 +166,36 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
     Ok(p)
 }
 
+/// A TOML error with where it is: the section (`[pack.fire]`, or the top level), the line,
+/// and the inline table it is in, if any; then the parser's message (which names the key).
+pub fn run_file_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().trim();
+    let Some(span) = e.span() else {
+        return msg.to_string();
+    };
+    let start = span.start.min(text.len());
+    let before = &text[..start];
+    let line_no = before.matches('\n').count() + 1;
+    let line = text[before.rfind('\n').map_or(0, |i| i + 1)..]
+        .lines()
+        .next()
+        .unwrap_or("");
+    let section = before
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .and_then(|l| l.split(']').next())
+        .map(|l| format!("section [{}]", l.trim_start_matches('[').trim()))
+        .unwrap_or_else(|| "the top level".to_string());
+    let inline = line
+        .split_once('=')
+        .filter(|(_, v)| v.contains('{'))
+        .map(|(k, _)| format!(", in `{}`", k.trim()))
+        .unwrap_or_default();
+    format!("{section}{inline} (line {line_no}): {msg}")
+}
+
 /// Print the results table on stdout.
 pub fn print_table(r: &CycleResults) {
     println!(
@@ -205,8 +239,28 @@ pub fn print_table(r: &CycleResults) {
 /// Run `amorph cycle`.
 pub fn run(args: &CycleArgs) -> anyhow::Result<()> {
     let params = params_from(args)?;
+    // everything is checked before any work or any directory is made
+    amorph_cycle::validate(&params)?;
+    common::check_memory(
+        &format!("a cycle of N = {} disks", params.pack.n),
+        params.pack.memory_estimate() as f64,
+    )?;
     if args.realisations == 1 {
         return run_one(&params, &args.out, args);
+    }
+    check_realisations_dir(&args.out)?;
+    // the seeds must fit: S + R − 1 ≤ u64::MAX
+    if params
+        .pack
+        .seed
+        .checked_add(args.realisations as u64 - 1)
+        .is_none()
+    {
+        anyhow::bail!(
+            "--seed {} with --realisations {} runs past the largest seed",
+            params.pack.seed,
+            args.realisations
+        );
     }
     for k in 0..args.realisations as u64 {
         let mut p = params.clone();
@@ -226,6 +280,33 @@ pub fn run(args: &CycleArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `--realisations R` writes `DIR/seed-S` directories: `DIR` must not be a single run's
+/// directory, nor a directory of other files.
+fn check_realisations_dir(out: &std::path::Path) -> anyhow::Result<()> {
+    if amorph_cycle::is_run_directory(out) {
+        anyhow::bail!(
+            "{} holds a single run (checkpoints/ or results.json), but --realisations writes one directory per seed (DIR/seed-S) into --out: choose another --out",
+            out.display()
+        );
+    }
+    if let Ok(entries) = std::fs::read_dir(out) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let is_seed_dir = name
+                .strip_prefix("seed-")
+                .is_some_and(|s| s.parse::<u64>().is_ok())
+                && e.path().is_dir();
+            if !is_seed_dir {
+                anyhow::bail!(
+                    "{} holds {name:?}, which is not a realisation's directory (seed-S): choose a new or empty --out",
+                    out.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 fn run_one(params: &CycleParams, out: &std::path::Path, args: &CycleArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let mut sink = ProgressSink::new(args.quiet);
@@ -236,6 +317,8 @@ fn run_one(params: &CycleParams, out: &std::path::Path, args: &CycleArgs) -> any
             CycleEvent::Stage(s) if !quiet => eprintln!("stage {s} ..."),
             CycleEvent::Resumed(s) if !quiet => eprintln!("stage {s}: taken from its checkpoint"),
             CycleEvent::Done(s, secs) if !quiet => eprintln!("stage {s} done in {secs:.1} s"),
+            // notes (a stale lock taken over, temporary files removed) show even with -q
+            CycleEvent::Note(m) => eprintln!("note: {m}"),
             _ => {}
         }
         ControlFlow::Continue(())

@@ -92,10 +92,15 @@ pub struct DynamicsArgs {
     )]
     pub handoff_ke: Option<f64>,
     /// Hand off after this many damped steps at the latest [default: never].
-    #[arg(long, value_name = "STEPS", requires = "handoff")]
+    #[arg(
+        long,
+        value_name = "STEPS",
+        requires = "handoff",
+        allow_negative_numbers = true
+    )]
     pub handoff_after: Option<u64>,
     /// Step budget of the damped dynamics [default: 2e7].
-    #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..), allow_negative_numbers = true)]
     pub dem_max_steps: Option<u64>,
 }
 

@@ -26,7 +26,7 @@ pub struct MdArgs {
     #[arg(long, value_enum)]
     pub to: Option<FormatArg>,
     /// Number of steps to run (exactly).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub steps: u64,
     #[command(flatten)]
     pub dem: DemArgs,
@@ -51,6 +51,7 @@ pub fn run(args: &MdArgs) -> anyhow::Result<()> {
     let loaded = common::load(&args.input, args.r_out)?;
     let contact = common::contact_params(loaded.meta.as_ref(), args.wall_reff);
     let format = common::output_format(&args.output, args.to);
+    common::check_output(&args.output)?;
     let mut cfg = loaded.config;
     if let Some(r) = args.r_in {
         cfg.r_in = r;

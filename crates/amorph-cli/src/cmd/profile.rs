@@ -3,6 +3,8 @@
 use amorph_continuum::{Bc, Chirality, Params, Solution, ThetaBc};
 use anyhow::Context;
 
+use super::common;
+
 /// Arguments of `amorph profile`.
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("where").required(true).args(["points", "r"])))]
@@ -32,7 +34,7 @@ pub struct ProfileArgs {
     #[arg(long)]
     pub points: Option<usize>,
     /// Explicit radii, comma separated.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub r: Option<Vec<f64>>,
 }
 
@@ -45,7 +47,7 @@ pub fn run(args: &ProfileArgs) -> anyhow::Result<()> {
         chirality,
         lambda: args.lambda,
     };
-    let geom = args.geometry.geometry();
+    let geom = args.geometry.geometry()?;
     let bc = Bc {
         inner: args
             .bc_theta_in
@@ -58,6 +60,10 @@ pub fn run(args: &ProfileArgs) -> anyhow::Result<()> {
     };
     let sol =
         Solution::new(&params, &geom, bc).context("cannot solve the boundary-value problem")?;
+    if let Some(n) = args.points {
+        // the radii are held in memory, 8 bytes each
+        common::check_memory(&format!("--points {n}"), n as f64 * 8.0)?;
+    }
     let radii: Vec<f64> = match (&args.r, args.points) {
         (Some(r), _) => r.clone(),
         (None, Some(0)) => anyhow::bail!("--points must be at least 1"),

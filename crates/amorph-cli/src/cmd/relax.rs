@@ -27,7 +27,7 @@ pub struct RelaxArgs {
     #[arg(long, value_name = "F", default_value_t = 1e-6, allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub f_tol: f64,
     /// FIRE step budget [default: 1000000].
-    #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..), allow_negative_numbers = true)]
     pub max_steps: Option<u64>,
     /// Wall radius: required for LAMMPS data files (unless written by amorph); for CBOR
     /// input it replaces the stored one (positions are not rescaled).
@@ -52,6 +52,7 @@ pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
     let contact = common::contact_params(loaded.meta.as_ref(), args.wall_reff);
     let fire = common::fire_params(args.f_tol, args.max_steps);
     let format = common::output_format(&args.output, args.to);
+    common::check_output(&args.output)?;
     let mut cfg = loaded.config;
     let (before, _) =
         observe(&cfg, contact).with_context(|| format!("evaluating {}", args.input.display()))?;
