@@ -364,7 +364,7 @@ fn outputs_go_only_where_they_belong() {
 fn sizes_are_checked_before_allocation() {
     let d = scratch("sizes");
     let o = d.join("x.cbor");
-    for n in ["1000000000000", "18446744073709551615"] {
+    for n in ["1000000000000", "1e12", "18446744073709551615"] {
         let err = fails(&["pack", "--n", n, "--phi", "0.8", "--seed", "1", "-o", s(&o)]);
         assert!(err.contains("memory"), "--n {n}: {err}");
     }

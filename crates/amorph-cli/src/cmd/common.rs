@@ -82,11 +82,24 @@ pub fn unit_fraction(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Parse a count of at least 1.
+/// Parse a count of at least 1, in digits or as a whole number in scientific notation
+/// (`1e6`), so that `--n 1e12` reaches the size check instead of a parse error.
 pub fn at_least_one(s: &str) -> Result<usize, String> {
-    let v: usize = s
-        .parse()
-        .map_err(|_| format!("{s:?} is not a non-negative integer"))?;
+    let v: usize = match s.parse() {
+        Ok(v) => v,
+        Err(_) => match s.parse::<f64>() {
+            Ok(x) if x.is_finite() && x >= 0.0 && x.fract() == 0.0 => {
+                if x >= usize::MAX as f64 {
+                    return Err(format!(
+                        "{s} is larger than the largest count, {}",
+                        usize::MAX
+                    ));
+                }
+                x as usize
+            }
+            _ => return Err(format!("{s:?} is not a non-negative integer")),
+        },
+    };
     if v >= 1 {
         Ok(v)
     } else {
