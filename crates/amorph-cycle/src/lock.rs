@@ -87,6 +87,15 @@ pub struct RunLock {
 /// a lock file).
 pub fn lock_owner(dir: &Path) -> Result<Option<LockOwner>, CycleError> {
     let path = dir.join(LOCK_FILE);
+    // a lock is created empty and then written: give a writer caught in between a moment
+    for _ in 0..20 {
+        match fs::read_to_string(&path) {
+            Ok(text) if LockOwner::parse(&text).is_none() => {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            _ => break,
+        }
+    }
     match fs::read_to_string(&path) {
         Ok(text) => LockOwner::parse(&text).map(Some).ok_or_else(|| {
             CycleError::Locked(format!(
