@@ -357,6 +357,14 @@ pub fn parse_lammps_data(
     })
 }
 
+/// The id column of an Atoms or Velocities line: a positive integer.
+fn parse_atom_id(t: &str) -> Result<u64, String> {
+    t.parse()
+        .ok()
+        .filter(|&i| i > 0)
+        .ok_or_else(|| format!("atom id {t:?} is not a positive integer"))
+}
+
 fn parse_atom_line(t: &str, ln: usize) -> Result<Atom, String> {
     let tok: Vec<&str> = t.split_whitespace().collect();
     if tok.len() != 7 && tok.len() != 10 {
@@ -365,11 +373,7 @@ fn parse_atom_line(t: &str, ln: usize) -> Result<Atom, String> {
             tok.len()
         ));
     }
-    let id: u64 = tok[0]
-        .parse()
-        .ok()
-        .filter(|&i| i > 0)
-        .ok_or_else(|| format!("atom id {:?} is not a positive integer", tok[0]))?;
+    let id = parse_atom_id(tok[0])?;
     let kind = tok[1]
         .parse::<u32>()
         .ok()
@@ -431,11 +435,7 @@ fn parse_velocity_line(t: &str, ln: usize) -> Result<Velocity, String> {
             tok.len()
         ));
     }
-    let id: u64 = tok[0]
-        .parse()
-        .ok()
-        .filter(|&i| i > 0)
-        .ok_or_else(|| format!("atom id {:?} is not a positive integer", tok[0]))?;
+    let id = parse_atom_id(tok[0])?;
     let mut v = [0.0; 6];
     for (k, x) in v.iter_mut().enumerate() {
         *x = tok[k + 1]
