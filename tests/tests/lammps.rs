@@ -12,9 +12,16 @@ use amorph_packing::{r_out_for_phi, random_placement, relax};
 
 /// Largest position and velocity differences after the same trajectory in both engines,
 /// and the largest speed (the scale of the velocity difference).
-fn trajectory_difference(n: usize, p: DemParams, steps: u64, tag: &str) -> (f64, f64, f64) {
+fn trajectory_difference(
+    n: usize,
+    p: DemParams,
+    wall_kn_factor: f64,
+    steps: u64,
+    tag: &str,
+) -> (f64, f64, f64) {
     let contact = ContactParams {
         wall_reff: WallReff::Lammps,
+        wall_kn_factor,
         ..ContactParams::default()
     };
     let area = std::f64::consts::PI
@@ -29,7 +36,7 @@ fn trajectory_difference(n: usize, p: DemParams, steps: u64, tag: &str) -> (f64,
     run_lmp(
         &dir,
         "in.md",
-        &md_deck("conf.data", contact.kn, &p, r_out, r_in, steps),
+        &md_deck("conf.data", &contact, &p, r_out, r_in, steps),
     )
     .unwrap();
     let atoms = parse_dump(&std::fs::read_to_string(dir.join("traj.dump")).unwrap()).unwrap();
@@ -57,10 +64,11 @@ fn damped_trajectories_equal_lammps() {
         );
         return;
     }
-    // contact damping (γ_n = 50, the LAMMPS documentation's value), and viscous only.
+    // contact damping (γ_n = 50, the LAMMPS documentation's value), viscous only, and the
+    // research line's γ_n = 500 with γ_v = 0.9 against a wall 5× stiffer than the grains.
     // (`limit_damping` is not cross-checked: Debian 12's LAMMPS, 29 Sep 2021, refuses it
     // in fix wall/gran; amorph-dynamics' tests check the clipping itself.)
-    for (tag, p) in [
+    for (tag, p, wall) in [
         (
             "gamma-n",
             DemParams {
@@ -69,6 +77,7 @@ fn damped_trajectories_equal_lammps() {
                 gamma_viscous: 0.0,
                 limit_damping: false,
             },
+            1.0,
         ),
         (
             "viscous",
@@ -78,9 +87,20 @@ fn damped_trajectories_equal_lammps() {
                 gamma_viscous: 1.0,
                 limit_damping: false,
             },
+            1.0,
+        ),
+        (
+            "research-wall5",
+            DemParams {
+                dt: 1e-4,
+                gamma_n: 500.0,
+                gamma_viscous: 0.9,
+                limit_damping: false,
+            },
+            5.0,
         ),
     ] {
-        let (dx, dv, vmax) = trajectory_difference(400, p, 1000, tag);
+        let (dx, dv, vmax) = trajectory_difference(400, p, wall, 1000, tag);
         eprintln!("{tag}: max |Δx| = {dx:.2e}, max |Δv| = {dv:.2e} (max speed {vmax:.2e})");
         assert!(
             vmax > 1e-3,

@@ -214,7 +214,7 @@ impl ForceField {
         };
         // against the frozen central disk and the wall, m_eff = m
         let gw = DISK_MASS * damping.gamma_n;
-        let wall_contact = |reff: f64, delta: f64, vn: f64| -> (f64, f64) {
+        let wall_contact = |kn: f64, reff: f64, delta: f64, vn: f64| -> (f64, f64) {
             let ph = (reff * delta).sqrt();
             let fel = kn * delta * ph;
             let mut fd = gw * vn * ph;
@@ -233,7 +233,7 @@ impl ForceField {
                 let l = d2.sqrt();
                 let delta = s - l;
                 let dir = if l > 0.0 { xi / l } else { DVec2::X };
-                let (fel, fd) = wall_contact(ri * r_in / s, delta, vel[i].dot(dir));
+                let (fel, fd) = wall_contact(kn, ri * r_in / s, delta, vel[i].dot(dir));
                 elastic[i] += dir * fel;
                 dashpot[i] -= dir * fd;
                 t.energy += 0.4 * fel * delta;
@@ -243,6 +243,7 @@ impl ForceField {
             }
         }
         let r_out = self.r_out;
+        let kn_wall = self.params.wall_kn();
         for &i in &self.list.wall {
             let i = i as usize;
             let (xi, ri) = (pos[i], self.radius[i]);
@@ -251,8 +252,12 @@ impl ForceField {
             if delta > 0.0 {
                 // the normal points from the wall into the annulus: n = −x̂
                 let dir = xi / l;
-                let (fel, fd) =
-                    wall_contact(self.params.wall_reff(ri, r_out), delta, -vel[i].dot(dir));
+                let (fel, fd) = wall_contact(
+                    kn_wall,
+                    self.params.wall_reff(ri, r_out),
+                    delta,
+                    -vel[i].dot(dir),
+                );
                 elastic[i] -= dir * fel;
                 dashpot[i] += dir * fd;
                 t.energy += 0.4 * fel * delta;

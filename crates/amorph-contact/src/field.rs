@@ -34,6 +34,20 @@ pub struct ContactParams {
     pub wall_reff: WallReff,
     /// Verlet skin (default 0.3, about a quarter of a mean diameter).
     pub skin: f64,
+    /// Stiffness of the outer wall as a multiple of k_n (default 1: the wall is as stiff
+    /// as the grains). The research line's LAMMPS inputs use 5 (`fix wall/gran/region`
+    /// with its own k_n); the central disk is a grain and always has k_n.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub wall_kn_factor: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+// files written before the wall had its own stiffness keep their bytes
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
 }
 
 impl Default for ContactParams {
@@ -42,6 +56,7 @@ impl Default for ContactParams {
             kn: 2e5,
             wall_reff: WallReff::Flat,
             skin: 0.3,
+            wall_kn_factor: 1.0,
         }
     }
 }
@@ -61,7 +76,19 @@ impl ContactParams {
                 self.skin
             )));
         }
+        if !(self.wall_kn_factor > 0.0 && self.wall_kn_factor.is_finite()) {
+            return Err(ContactError::BadParameter(format!(
+                "wall_kn_factor = {} must be positive (the wall's k_n is this times the grains')",
+                self.wall_kn_factor
+            )));
+        }
         Ok(())
+    }
+
+    /// Hertz stiffness of the outer wall: k_n × `wall_kn_factor`.
+    #[inline]
+    pub fn wall_kn(&self) -> f64 {
+        self.kn * self.wall_kn_factor
     }
 
     /// Effective radius of a disk of radius `r` against the wall of radius `r_out`.
@@ -413,6 +440,7 @@ impl ForceField {
         }
         // outer wall
         let r_out = self.r_out;
+        let kn = self.params.wall_kn();
         for &i in &list.wall {
             let i = i as usize;
             let (xi, ri) = (pos[i], radius[i]);

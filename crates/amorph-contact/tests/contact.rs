@@ -1,7 +1,9 @@
 //! Contract tests of the contact engine: analytic two-body values, forces = −∇E,
 //! Newton's third law, neighbour list = brute force, thread-count determinism.
 
-use amorph_contact::{Config, ContactParams, ForceField, WallReff, brute_force_contacts, observe};
+use amorph_contact::{
+    Config, ContactParams, ForceField, NormalDamping, WallReff, brute_force_contacts, observe,
+};
 use glam::DVec2;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -71,6 +73,64 @@ fn disk_against_wall_both_conventions() {
         assert!((obs.p_wall - fm / (2.0 * std::f64::consts::PI * r_out)).abs() < 1e-12);
         assert_eq!(obs.pressure, 0.0, "wall contacts are not in the virial sum");
     }
+}
+
+/// A wall `wall_kn_factor` times stiffer than the grains (the research line's 5) scales
+/// the wall contact's force and energy by that factor and leaves the central disk, a
+/// grain, at k_n, in the minimiser's kernel and in the damped one alike.
+#[test]
+fn stiffer_wall_scales_wall_contacts_only() {
+    let (r, r_in, r_out) = (0.65, 0.65, 10.0);
+    let (dw, dc) = (0.01, 0.02);
+    let xw = DVec2::new(0.6, 0.8) * (r_out - r + dw);
+    let xc = DVec2::new(0.0, -(r + r_in - dc));
+    let cfg = Config::new(vec![xw, xc], vec![r, r], r_in, r_out).unwrap();
+    let soft = ContactParams::default();
+    let stiff = ContactParams {
+        wall_kn_factor: 5.0,
+        ..Default::default()
+    };
+    let (e1, f1) = energy_and_forces(&cfg, soft);
+    let (e5, f5) = energy_and_forces(&cfg, stiff);
+    assert!((f5[0] - 5.0 * f1[0]).length() < 1e-9 * f1[0].length());
+    assert_eq!(f5[1], f1[1], "the central disk keeps k_n");
+    let ew = 0.4 * KN * r.sqrt() * dw.powf(2.5);
+    assert!(
+        (e5 - e1 - 4.0 * ew).abs() < 1e-9 * e5,
+        "{e5} vs {e1} + 4 × {ew}"
+    );
+    // the damped kernel at rest gives the same elastic forces
+    let mut ff = ForceField::new(&cfg, stiff).unwrap();
+    let mut el = vec![DVec2::ZERO; 2];
+    let mut dp = vec![DVec2::ZERO; 2];
+    let t = ff.compute_damped(
+        &cfg.pos,
+        &[DVec2::ZERO; 2],
+        NormalDamping {
+            gamma_n: 50.0,
+            limit_damping: false,
+        },
+        &mut el,
+        &mut dp,
+    );
+    assert!((el[0] - f5[0]).length() < 1e-9 * f5[0].length());
+    assert!((t.energy - e5).abs() < 1e-12 * e5);
+    assert!(
+        ContactParams {
+            wall_kn_factor: 0.0,
+            ..Default::default()
+        }
+        .validate()
+        .is_err()
+    );
+    assert!(
+        ContactParams {
+            wall_kn_factor: f64::NAN,
+            ..Default::default()
+        }
+        .validate()
+        .is_err()
+    );
 }
 
 #[test]

@@ -12,6 +12,7 @@
 use std::path::Path;
 use std::process::Command;
 
+use amorph_contact::ContactParams;
 use amorph_dynamics::DemParams;
 
 /// Whether the `lmp` binary (LAMMPS) can be run.
@@ -23,8 +24,11 @@ pub fn lmp_available() -> bool {
 }
 
 /// The shared head of every deck: the model (module docs) on the data file `data`, with
-/// the contact law's k_n and the damping of `p`, and the wall of radius `r_out`.
-pub fn model_deck(data: &str, kn: f64, p: &DemParams, r_out: f64) -> String {
+/// the contact law's k_n (the wall's is k_n × `wall_kn_factor`) and the damping of `p`,
+/// and the wall of radius `r_out`.
+pub fn model_deck(data: &str, contact: &ContactParams, p: &DemParams, r_out: f64) -> String {
+    let kn = contact.kn;
+    let kn_wall = contact.wall_kn();
     let limit = if p.limit_damping {
         " limit_damping"
     } else {
@@ -45,7 +49,7 @@ neighbor 0.3 bin
 group mobile type 1
 group central type 2
 region wall cylinder z 0 0 {r_out:?} INF INF side in units box
-fix w mobile wall/gran/region hertz/history {kn:?} NULL {gn:?} NULL 0.0 0 region wall{limit}
+fix w mobile wall/gran/region hertz/history {kn_wall:?} NULL {gn:?} NULL 0.0 0 region wall{limit}
 fix frz central freeze
 fix int all nve/sphere
 fix twod all enforce2d
@@ -63,8 +67,15 @@ timestep {dt:?}
 /// A deck that sets the central disk's radius to `r_in` (an inflation or deflation),
 /// runs `steps` steps of the damped dynamics from rest, and dumps the mobile disks'
 /// positions and velocities to `traj.dump` with full precision, sorted by id.
-pub fn md_deck(data: &str, kn: f64, p: &DemParams, r_out: f64, r_in: f64, steps: u64) -> String {
-    let mut s = model_deck(data, kn, p, r_out);
+pub fn md_deck(
+    data: &str,
+    contact: &ContactParams,
+    p: &DemParams,
+    r_out: f64,
+    r_in: f64,
+    steps: u64,
+) -> String {
+    let mut s = model_deck(data, contact, p, r_out);
     s.push_str(&format!(
         "set group central diameter {:?}
 thermo_style custom step ke pe

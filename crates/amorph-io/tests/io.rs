@@ -84,6 +84,7 @@ fn full_meta() -> Metadata {
             kn: 2e5,
             wall_reff: WallReff::Lammps,
             skin: 0.3,
+            wall_kn_factor: 5.0,
         }),
         f_tol: Some(1e-6),
         provenance,
