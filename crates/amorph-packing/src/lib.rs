@@ -30,15 +30,17 @@
 //! - No I/O: progress goes to a caller-supplied callback.
 
 mod dynamics;
+mod order;
 mod relax;
 mod search;
 
 pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
 pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
+pub use order::{ORDER_THRESHOLD, spatially_ordered};
 pub use relax::{Progress, RelaxReport, relax, relax_with};
 pub use search::{
-    BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing, PressureStep, Target,
-    pack, r_out_for_phi, random_placement,
+    Anneal, AnnealStep, BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing,
+    PressureStep, Route, Target, pack, r_out_for_phi, random_placement,
 };
 
 /// Errors of packing preparation.

@@ -27,6 +27,55 @@ pub enum Target {
     },
 }
 
+/// How the disks get from a random placement to the target state (physics.md §3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Route {
+    /// Random placement at the target's radius (or at `phi_start` for a pressure target),
+    /// one relaxation, then the pressure search (affine rescaling, FIRE).
+    #[default]
+    Random,
+    /// Athermal quasi-static compression, as the research line's LAMMPS inputs prepare:
+    /// random placement at the dilute packing fraction `phi_dilute`, then the wall moves
+    /// inward by `step` at a time (the disks are not remapped: the wall pushes them), with
+    /// a full relaxation by the preparation's dynamics after each step. The compression
+    /// stops at the target's wall radius, or, for a pressure target, at the first step
+    /// whose relaxed pressure exceeds the target; the pressure search then brings P to
+    /// the target by affine rescaling from there.
+    Compress {
+        /// Inward move of the wall per step (the research line: 0.05).
+        step: f64,
+        /// Packing fraction of the random placement, below jamming (e.g. 0.80).
+        phi_dilute: f64,
+    },
+}
+
+/// Annealing after the preparation: `cycles` inflation cycles of the central disk by
+/// `inflation` (r_in → (1 + ε) r_in, relax, back, relax), then, for a pressure target,
+/// the pressure search again from the annealed state. A prepared packing that a small
+/// perturbation sends to a deeper minimum (E_1 < E_b in the cycle) has that done here.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Anneal {
+    /// Number of inflation cycles (≥ 1).
+    pub cycles: u32,
+    /// Relative inflation ε of each cycle (0 < ε < 1).
+    pub inflation: f64,
+}
+
+/// One annealing cycle's energies.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AnnealStep {
+    /// Energy before the cycle.
+    pub e_before: f64,
+    /// Energy of the relaxed inflated state.
+    pub e_inflated: f64,
+    /// Energy after deflation and relaxation.
+    pub e_after: f64,
+    /// Virial pressure after the cycle.
+    pub p_after: f64,
+}
+
 /// Parameters of a packing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -54,6 +103,18 @@ pub struct PackParams {
     /// How the random placement is relaxed (default FIRE). Damped dynamics is the
     /// paper's route at a fixed r_out; the pressure search always uses FIRE.
     pub dynamics: Dynamics,
+    /// From random placement to the target (default [`Route::Random`]).
+    #[serde(skip_serializing_if = "is_default_route")]
+    pub route: Route,
+    /// Annealing cycles after the preparation (default none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub anneal: Option<Anneal>,
+}
+
+// parameters written before routes and annealing existed keep their bytes (and the
+// checkpoints keyed by them stay valid)
+fn is_default_route(r: &Route) -> bool {
+    *r == Route::Random
 }
 
 impl Default for PackParams {
@@ -72,6 +133,8 @@ impl Default for PackParams {
             contact: ContactParams::default(),
             fire: FireParams::default(),
             dynamics: Dynamics::Fire,
+            route: Route::Random,
+            anneal: None,
         }
     }
 }
@@ -106,6 +169,9 @@ impl PackParams {
     /// The wall radius the first placement uses (the target's, or from Φ, or from
     /// `phi_start` for a pressure target).
     pub fn start_r_out(&self) -> f64 {
+        if let Route::Compress { phi_dilute, .. } = self.route {
+            return r_out_for_phi(self.disk_area(), self.r_in, phi_dilute);
+        }
         match self.target {
             Target::ROut(r) => r,
             Target::Phi(phi) => r_out_for_phi(self.disk_area(), self.r_in, phi),
@@ -192,11 +258,47 @@ impl PackParams {
                 if !(rel_tol > 0.0 && rel_tol < 1.0) {
                     return bad(format!("pressure tolerance {rel_tol} must lie in (0, 1)"));
                 }
-                if self.dynamics != Dynamics::Fire {
+                if self.dynamics != Dynamics::Fire && self.route == Route::Random {
                     return bad(
-                        "the pressure search relaxes with FIRE; damped-dynamics preparation (the paper's route) needs a fixed wall radius or Φ".into(),
+                        "the pressure search relaxes with FIRE; damped-dynamics preparation (the paper's route) needs a fixed wall radius or Φ, or the stepwise compression route".into(),
                     );
                 }
+            }
+        }
+        if let Route::Compress { step, phi_dilute } = self.route {
+            if !(step > 0.0 && step.is_finite()) {
+                return bad(format!(
+                    "the compression step {step} must be a positive distance (the research line's is 0.05)"
+                ));
+            }
+            if !(phi_dilute > 0.0 && phi_dilute < 1.0) {
+                return bad(format!(
+                    "the compression's starting packing fraction phi_dilute = {phi_dilute} must lie in (0, 1)"
+                ));
+            }
+            let end = match self.target {
+                Target::ROut(r) => Some(r),
+                Target::Phi(phi) => Some(r_out_for_phi(self.disk_area(), self.r_in, phi)),
+                Target::Pressure { .. } => None,
+            };
+            if let Some(end) = end
+                && end >= self.start_r_out()
+            {
+                return bad(format!(
+                    "the compression starts at Φ = {phi_dilute} (r_out = {:.4}), already denser than the target (r_out = {end:.4}): give a smaller phi_dilute",
+                    self.start_r_out()
+                ));
+            }
+        }
+        if let Some(a) = self.anneal {
+            if a.cycles == 0 {
+                return bad("annealing needs at least one cycle".into());
+            }
+            if !(a.inflation > 0.0 && a.inflation < 1.0) {
+                return bad(format!(
+                    "the annealing inflation ε = {} must lie in (0, 1)",
+                    a.inflation
+                ));
             }
         }
         if !matches!(self.target, Target::ROut(_)) {
@@ -248,6 +350,12 @@ pub struct Packing {
     pub relaxations: Vec<RelaxReport>,
     /// The pressure search's steps (empty unless the target is a pressure).
     pub search: Vec<PressureStep>,
+    /// The stepwise compression's steps (empty unless the route is a compression).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub compression: Vec<PressureStep>,
+    /// The annealing cycles (empty without annealing).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub anneal: Vec<AnnealStep>,
 }
 
 /// Wall radius at which N disks of total area `disk_area` have packing fraction `phi`.
@@ -294,7 +402,8 @@ pub fn random_placement(
     Ok(cfg)
 }
 
-/// Make a relaxed packing as `params` asks (physics.md §3, steps 1–2).
+/// Make a relaxed packing as `params` asks (physics.md §3, steps 1–2): place, relax (or
+/// compress stepwise), meet a pressure target, anneal if asked (then meet it again).
 pub fn pack(
     params: &PackParams,
     progress: &mut dyn FnMut(&Progress),
@@ -317,6 +426,17 @@ pub fn pack(
     // the random start moved every disk far: restore cache order once (identities are
     // fixed from here on)
     cfg.sort_spatially(2.0 * r1.max(r2));
+    let mut compression = Vec::new();
+    if let Route::Compress { step, .. } = params.route {
+        compress(
+            &mut cfg,
+            params,
+            step,
+            &mut relaxations,
+            &mut compression,
+            progress,
+        )?;
+    }
     let mut ff = ForceField::new(&cfg, params.contact)?;
     let mut search = Vec::new();
     if let Target::Pressure { p, rel_tol } = params.target {
@@ -331,13 +451,124 @@ pub fn pack(
             progress,
         )?;
     }
+    let mut anneal = Vec::new();
+    if let Some(a) = params.anneal {
+        let r_in = cfg.r_in;
+        for c in 1..=a.cycles {
+            let e_before = observe(&cfg, params.contact)?.0.energy;
+            cfg.r_in = r_in * (1.0 + a.inflation);
+            let stage = format!("anneal {c} inflated");
+            let (rep, _) = relax_dynamics(
+                &mut cfg,
+                params.contact,
+                &params.fire,
+                &params.dynamics,
+                &stage,
+                progress,
+            )?;
+            relaxations.push(rep);
+            let e_inflated = observe(&cfg, params.contact)?.0.energy;
+            cfg.r_in = r_in;
+            let stage = format!("anneal {c} deflated");
+            let (rep, _) = relax_dynamics(
+                &mut cfg,
+                params.contact,
+                &params.fire,
+                &params.dynamics,
+                &stage,
+                progress,
+            )?;
+            relaxations.push(rep);
+            let obs = observe(&cfg, params.contact)?.0;
+            anneal.push(AnnealStep {
+                e_before,
+                e_inflated,
+                e_after: obs.energy,
+                p_after: obs.pressure,
+            });
+        }
+        if let Target::Pressure { p, rel_tol } = params.target {
+            // the annealed packing has moved off the target: meet it again
+            let mut ff = ForceField::new(&cfg, params.contact)?;
+            let mut again = Vec::new();
+            pressure_search(
+                &mut cfg,
+                &mut ff,
+                params,
+                p,
+                rel_tol,
+                &mut relaxations,
+                &mut again,
+                progress,
+            )?;
+            search.extend(again);
+        }
+    }
     let (observables, _) = observe(&cfg, params.contact)?;
     Ok(Packing {
         config: cfg,
         observables,
         relaxations,
         search,
+        compression,
+        anneal,
     })
+}
+
+/// The stepwise compression of [`Route::Compress`]: move the wall inward by `step`,
+/// relax, until the target radius (the last step lands on it exactly) or, for a
+/// pressure target, until the relaxed pressure exceeds the target.
+fn compress(
+    cfg: &mut Config,
+    params: &PackParams,
+    step: f64,
+    relaxations: &mut Vec<RelaxReport>,
+    steps: &mut Vec<PressureStep>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(), PackingError> {
+    let end = match params.target {
+        Target::ROut(r) => r,
+        Target::Phi(phi) => r_out_for_phi(cfg.disk_area(), cfg.r_in, phi),
+        Target::Pressure { .. } => f64::NEG_INFINITY,
+    };
+    let target_p = match params.target {
+        Target::Pressure { p, .. } => p,
+        _ => f64::INFINITY,
+    };
+    let (r1, r2) = params.radii;
+    let floor = r_out_for_phi(cfg.disk_area(), cfg.r_in, 1.0).max(cfg.r_in + 2.0 * r1.max(r2));
+    let mut k = 0usize;
+    loop {
+        let next = (cfg.r_out - step).max(end);
+        if next <= floor {
+            return Err(PackingError::BadParameter(format!(
+                "the stepwise compression reached Φ = 1 (r_out = {:.4}) without reaching the target pressure {target_p}",
+                cfg.r_out
+            )));
+        }
+        k += 1;
+        cfg.r_out = next;
+        let stage = format!("compress {k}");
+        let (rep, _) = relax_dynamics(
+            cfg,
+            params.contact,
+            &params.fire,
+            &params.dynamics,
+            &stage,
+            progress,
+        )?;
+        let pressure = virial_pressure(cfg, params.contact)?;
+        steps.push(PressureStep {
+            r_out: cfg.r_out,
+            phi: cfg.phi(),
+            pressure,
+            fire_steps: rep.steps(),
+        });
+        relaxations.push(rep);
+        if next <= end || pressure > target_p {
+            return Ok(());
+        }
+    }
 }
 
 fn virial_pressure(cfg: &Config, contact: ContactParams) -> Result<f64, PackingError> {

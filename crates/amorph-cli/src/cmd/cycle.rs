@@ -72,6 +72,9 @@ pub struct CycleArgs {
     /// damped-dynamics parameters) [default: fire, or the run file's].
     #[arg(long, value_enum)]
     pub prep_dynamics: Option<super::dynamics::DynamicsKind>,
+    /// Stepwise compression, annealing, the wall's stiffness.
+    #[command(flatten)]
+    pub prep: super::prep::PrepArgs,
     /// Output directory (results.json, profiles/, configs/, checkpoints/).
     #[arg(long, short, value_name = "DIR")]
     pub out: PathBuf,
@@ -138,6 +141,7 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
         p.bin_width = w;
     }
     p.dynamics = args.dynamics.apply(p.dynamics)?;
+    args.prep.apply(&mut p.pack);
     match args.prep_dynamics {
         None => {}
         Some(super::dynamics::DynamicsKind::Fire) => {
@@ -148,9 +152,11 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
                 d @ amorph_packing::Dynamics::Dem(_) => d,
                 amorph_packing::Dynamics::Fire => amorph_packing::Dynamics::Dem(Default::default()),
             };
-            if matches!(p.pack.target, Target::Pressure { .. }) {
+            if matches!(p.pack.target, Target::Pressure { .. })
+                && p.pack.route == amorph_packing::Route::Random
+            {
                 anyhow::bail!(
-                    "--prep-dynamics dem is the paper's route at a fixed wall radius: give --r-out (the pressure search relaxes with FIRE)"
+                    "--prep-dynamics dem is the paper's route at a fixed wall radius: give --r-out, or compress stepwise with --compress (the pressure search relaxes with FIRE)"
                 );
             }
         }

@@ -8,5 +8,6 @@ pub mod eval;
 pub mod fit;
 pub mod md;
 pub mod pack;
+pub mod prep;
 pub mod profile;
 pub mod relax;

@@ -62,6 +62,9 @@ pub struct PackArgs {
     /// (`--dynamics dem`, with a fixed --r-out or --phi; the pressure search uses FIRE).
     #[command(flatten)]
     pub dynamics: super::dynamics::DynamicsArgs,
+    /// Stepwise compression, annealing, the wall's stiffness.
+    #[command(flatten)]
+    pub prep: super::prep::PrepArgs,
     /// No progress output and no summary.
     #[arg(short, long)]
     pub quiet: bool,
@@ -83,7 +86,7 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         wall_reff: args.wall_reff.into(),
         ..ContactParams::default()
     };
-    let params = PackParams {
+    let mut params = PackParams {
         n: args.n,
         seed: args.seed,
         r_in: args.r_in,
@@ -93,6 +96,7 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         dynamics: args.dynamics.apply(amorph_packing::Dynamics::Fire)?,
         ..PackParams::default()
     };
+    args.prep.apply(&mut params);
     let format = common::output_format(&args.output, args.to);
     // everything is checked before the work: the parameters, the memory, the output
     params.validate().map_err(|e| {
@@ -124,7 +128,7 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         seed: Some(args.seed),
         n: Some(args.n),
         target: Some(target),
-        contact: Some(contact),
+        contact: Some(params.contact),
         f_tol: Some(args.f_tol),
         ..Metadata::new()
     };

@@ -1,0 +1,201 @@
+//! The preparation flags as a user gives them: `--compress` (the research line's stepwise
+//! compression), `--anneal` and `--wall-kn-factor` reach the packing, `amorph pack` and a
+//! run file agree, and misuse is refused by name.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn amorph(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(args)
+        .output()
+        .expect("amorph runs")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("prep-cli")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn compression_and_a_stiff_wall_reach_the_packing() {
+    let d = dir("compress");
+    let out = d.join("p.cbor");
+    let o = amorph(&[
+        "pack",
+        "--n",
+        "300",
+        "--pressure",
+        "2",
+        "--seed",
+        "1",
+        "--compress",
+        "0.05",
+        "--phi-dilute",
+        "0.8",
+        "--wall-kn-factor",
+        "5",
+        "-q",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let l = amorph_io::read_any(&out, None).unwrap();
+    let c = l
+        .meta
+        .and_then(|m| m.contact)
+        .expect("the contact law is recorded");
+    assert_eq!(c.wall_kn_factor, 5.0);
+    let obs = amorph_contact::observe(&l.config, c).unwrap().0;
+    assert!((obs.pressure - 2.0).abs() <= 0.02, "P = {}", obs.pressure);
+    assert!(obs.f_max < 1e-6);
+    // the same packing without the stiff wall is another packing
+    let soft = d.join("soft.cbor");
+    let o = amorph(&[
+        "pack",
+        "--n",
+        "300",
+        "--pressure",
+        "2",
+        "--seed",
+        "1",
+        "--compress",
+        "0.05",
+        "--phi-dilute",
+        "0.8",
+        "-q",
+        "-o",
+        soft.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = amorph_io::read_any(&soft, None).unwrap();
+    assert_ne!(s.config.r_out, l.config.r_out);
+}
+
+#[test]
+fn preparation_flags_are_checked() {
+    let d = dir("bad");
+    let out = d.join("p.cbor");
+    let o = out.to_str().unwrap();
+    for (args, says) in [
+        (
+            vec![
+                "pack",
+                "--n",
+                "300",
+                "--pressure",
+                "2",
+                "--seed",
+                "1",
+                "--phi-dilute",
+                "0.8",
+                "-o",
+                o,
+            ],
+            "--compress",
+        ),
+        (
+            vec![
+                "pack",
+                "--n",
+                "300",
+                "--pressure",
+                "2",
+                "--seed",
+                "1",
+                "--compress",
+                "-0.05",
+                "-o",
+                o,
+            ],
+            "--compress",
+        ),
+        (
+            vec![
+                "pack",
+                "--n",
+                "300",
+                "--pressure",
+                "2",
+                "--seed",
+                "1",
+                "--anneal",
+                "0",
+                "-o",
+                o,
+            ],
+            "--anneal",
+        ),
+        (
+            vec![
+                "pack",
+                "--n",
+                "300",
+                "--pressure",
+                "2",
+                "--seed",
+                "1",
+                "--wall-kn-factor",
+                "0",
+                "-o",
+                o,
+            ],
+            "--wall-kn-factor",
+        ),
+        (
+            vec![
+                "pack",
+                "--n",
+                "300",
+                "--phi",
+                "0.85",
+                "--seed",
+                "1",
+                "--compress",
+                "0.05",
+                "--phi-dilute",
+                "0.9",
+                "-o",
+                o,
+            ],
+            "already denser",
+        ),
+    ] {
+        let r = amorph(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{args:?} should fail");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    assert!(!out.exists(), "a refused run writes nothing");
+}
+
+/// A run file's `route` and `anneal` under `[pack]` are the flags' equivalents.
+#[test]
+fn run_file_takes_the_route_and_annealing() {
+    let d = dir("runfile");
+    let f = d.join("run.toml");
+    std::fs::write(
+        &f,
+        "inflations = [0.05]\n[pack]\nn = 200\nseed = 4\nroute = { Compress = { step = 0.05, phi_dilute = 0.8 } }\nanneal = { cycles = 1, inflation = 0.05 }\n[pack.target]\nPressure = { p = 30.0, rel_tol = 0.01 }\n",
+    )
+    .unwrap();
+    let out = d.join("run");
+    let o = amorph(&[
+        "cycle",
+        "--config",
+        f.to_str().unwrap(),
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let res: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    let pack = &res["params"]["pack"];
+    assert_eq!(pack["route"]["Compress"]["step"], 0.05);
+    assert_eq!(pack["anneal"]["cycles"], 1);
+}
