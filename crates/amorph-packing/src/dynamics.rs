@@ -69,7 +69,35 @@ pub type DissipationPerDisk = Vec<[f64; 2]>;
 
 /// Relax `cfg` in place with `dynamics` to F_max < `fire.f_tol`, from rest. Returns the
 /// report and, for damped dynamics, the per-disk dissipation tallies.
+///
+/// A configuration whose disks are not in spatial order (a file written by another tool,
+/// in arbitrary order) is relaxed in Morton order and returned in its own order: the
+/// disks, their identities and the tallies are those of the input (see
+/// [`crate::spatially_ordered`]).
 pub fn relax_dynamics(
+    cfg: &mut Config,
+    contact: ContactParams,
+    fire: &FireParams,
+    dynamics: &Dynamics,
+    stage: &str,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
+    let (out, perm) = crate::order::in_spatial_order(cfg, |c| {
+        relax_dynamics_ordered(c, contact, fire, dynamics, stage, progress)
+    });
+    match (out, perm) {
+        (Ok((rep, Some(tally))), Some(perm)) => {
+            let mut t = vec![[0.0; 2]; tally.len()];
+            for (k, &i) in perm.iter().enumerate() {
+                t[i] = tally[k];
+            }
+            Ok((rep, Some(t)))
+        }
+        (out, _) => out,
+    }
+}
+
+fn relax_dynamics_ordered(
     cfg: &mut Config,
     contact: ContactParams,
     fire: &FireParams,

@@ -72,6 +72,8 @@ pub fn relax(
 }
 
 /// [`relax`] with a progress callback, called about every 1000 steps and at the end.
+/// Disks out of spatial order are relaxed in Morton order and returned in their own
+/// (see [`crate::spatially_ordered`]).
 pub fn relax_with(
     cfg: &mut Config,
     contact: ContactParams,
@@ -79,8 +81,11 @@ pub fn relax_with(
     stage: &str,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RelaxReport, PackingError> {
-    let mut ff = ForceField::new(cfg, contact)?;
-    relax_field(&mut ff, cfg, fire, stage, progress)
+    crate::order::in_spatial_order(cfg, |c| {
+        let mut ff = ForceField::new(c, contact)?;
+        relax_field(&mut ff, c, fire, stage, progress)
+    })
+    .0
 }
 
 /// Relax with an existing force field (whose radii/r_in/r_out must match `cfg`).
