@@ -12,10 +12,9 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use amorph_cycle::{CycleParams, CycleResults, run_cycle};
-use amorph_packing::{DemParams, DemRelax, Dynamics, Handoff, PackParams, Target};
+use amorph_packing::{Anneal, DemParams, DemRelax, Dynamics, Handoff, PackParams, Route, Target};
 use anyhow::Context;
 
 /// Arguments of `cargo xtask protocol`.
@@ -43,6 +42,50 @@ pub struct ProtocolArgs {
     /// processes share the study.
     #[arg(long)]
     report: bool,
+    /// Preparation: `random` (placement, FIRE, pressure search), `compress` (the
+    /// research line's stepwise compression of the wall by 0.05 from Φ = 0.80, FIRE after
+    /// each step, then the pressure search) or `anneal` (random, then 3 cycles of a 5 %
+    /// inflation, then the pressure search again).
+    #[arg(long, default_value = "random", value_parser = ["random", "compress", "anneal"])]
+    prep: String,
+    /// Stiffness of the outer wall as a multiple of k_n (the research line's: 5).
+    #[arg(long, default_value_t = 1.0)]
+    wall_kn_factor: f64,
+}
+
+impl ProtocolArgs {
+    /// What distinguishes this study's directory and tables from the default one: the
+    /// preparation and the wall, when they are not the defaults.
+    fn variant(&self) -> String {
+        let mut v = String::new();
+        if self.prep != "random" {
+            v.push('-');
+            v.push_str(&self.prep);
+        }
+        if self.wall_kn_factor != 1.0 {
+            let _ = write!(v, "-wall{}", self.wall_kn_factor);
+        }
+        v
+    }
+
+    fn apply_prep(&self, pack: &mut PackParams) {
+        pack.contact.wall_kn_factor = self.wall_kn_factor;
+        match self.prep.as_str() {
+            "compress" => {
+                pack.route = Route::Compress {
+                    step: 0.05,
+                    phi_dilute: 0.80,
+                }
+            }
+            "anneal" => {
+                pack.anneal = Some(Anneal {
+                    cycles: 3,
+                    inflation: 0.05,
+                })
+            }
+            _ => {}
+        }
+    }
 }
 
 /// One protocol: a name, what it is, and how it changes the cycle's parameters.
@@ -169,6 +212,9 @@ struct RunRow {
     seconds: f64,
 }
 
+/// A run whose rearranged fraction exceeds this has a system-spanning rearrangement.
+const SPANNING: f64 = 0.5;
+
 fn fraction_rearranged(dir: &Path, eps: f64, r1: f64) -> anyhow::Result<f64> {
     let b = amorph_io::read_config(&dir.join("configs/prepared.cbor"))?.config;
     let f = amorph_io::read_config(&dir.join(format!("configs/eps-{eps:.4}-final.cbor")))?.config;
@@ -229,12 +275,16 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             .filter(|g| !matches!(g.name, "fire-qs100" | "visc-1-late"))
             .collect(),
     };
-    let base: PathBuf = crate::root().join(format!("target/protocol/n{n}-p{}", args.pressure));
+    let base: PathBuf = crate::root().join(format!(
+        "target/protocol/n{n}-p{}{}",
+        args.pressure,
+        args.variant()
+    ));
     let out = crate::root().join("target/paper");
     std::fs::create_dir_all(&out)?;
     let mut rows: Vec<RunRow> = Vec::new();
     for seed in 1..=args.seeds {
-        let pack = PackParams {
+        let mut pack = PackParams {
             n,
             seed,
             target: Target::Pressure {
@@ -243,6 +293,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             },
             ..PackParams::default()
         };
+        args.apply_prep(&mut pack);
         let shared = base.join(format!("prepared-seed-{seed}"));
         for g in &chosen {
             let params = CycleParams {
@@ -253,9 +304,26 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 ..CycleParams::default()
             };
             let dir = base.join(g.name).join(format!("seed-{seed}"));
-            let t0 = Instant::now();
             let res: CycleResults = if dir.join("results.json").exists() {
-                serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?
+                let res: CycleResults =
+                    serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?;
+                // a finished run serves the study if it ran every inflation asked for
+                // (with the same parameters otherwise)
+                let mut want = params.clone();
+                want.inflations = res.params.inflations.clone();
+                if res.params != want
+                    || !args
+                        .inflations
+                        .iter()
+                        .all(|e| res.params.inflations.contains(e))
+                {
+                    anyhow::bail!(
+                        "{} holds a finished run with other parameters (inflations {:?}); move it away to rerun it with these",
+                        dir.display(),
+                        res.params.inflations
+                    );
+                }
+                res
             } else if args.report {
                 continue;
             } else {
@@ -281,8 +349,18 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 }
                 res
             };
-            let secs = t0.elapsed().as_secs_f64();
-            for r in &res.rows {
+            // wall time of the run's stages, summed (timing.json survives a resume)
+            let secs = std::fs::read(dir.join("timing.json"))
+                .ok()
+                .and_then(|b| {
+                    serde_json::from_slice::<std::collections::BTreeMap<String, f64>>(&b).ok()
+                })
+                .map_or(f64::NAN, |t| t.values().sum());
+            for r in res
+                .rows
+                .iter()
+                .filter(|r| args.inflations.contains(&r.inflation))
+            {
                 let rr = RunRow {
                     group: g.name.to_string(),
                     seed,
@@ -325,16 +403,21 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         }
     }
     write_tables(&out, n, args, &chosen, &rows)?;
-    let stem = if n == 10_000 && args.pressure == 0.41 {
-        "protocol".to_string()
-    } else {
-        format!("protocol-n{n}-p{}", args.pressure)
-    };
+    let stem = stem(n, args);
     println!(
         "{}",
         std::fs::read_to_string(out.join(format!("{stem}.md")))?
     );
     Ok(())
+}
+
+/// The default study writes protocol.*, others carry N, P and the variant in the name.
+fn stem(n: usize, args: &ProtocolArgs) -> String {
+    if n == 10_000 && args.pressure == 0.41 && args.variant().is_empty() {
+        "protocol".to_string()
+    } else {
+        format!("protocol-n{n}-p{}{}", args.pressure, args.variant())
+    }
 }
 
 fn write_tables(
@@ -370,18 +453,13 @@ fn write_tables(
             r.seconds
         );
     }
-    // the default study writes protocol.*, others carry N and P in the name
-    let stem = if n == 10_000 && args.pressure == 0.41 {
-        "protocol".to_string()
-    } else {
-        format!("protocol-n{n}-p{}", args.pressure)
-    };
+    let stem = stem(n, args);
     amorph_io::write_atomic(&out.join(format!("{stem}-runs.csv")), runs.as_bytes())?;
     let mut md = format!(
-        "# Protocol study: N = {n}, P = {}, mean ± standard error over seeds\n\n",
-        args.pressure
+        "# Protocol study: N = {n}, P = {}, preparation {}, wall k_n × {}, mean ± standard error over seeds\n\n",
+        args.pressure, args.prep, args.wall_kn_factor
     );
-    md.push_str("| group | ε | seeds | ΔE % | ΔP % | P_f | κe | κo | χ²/dof | (ΔE/A)/(κo² I) | E_1 < E_b | rearranged fraction | steps (DEM + FIRE) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| group | ε | seeds | ΔE % | ΔP % | P_f | κe | κo | χ²/dof | (ΔE/A)/(κo² I) | E_1 < E_b | rearranged fraction | spanning | fractions (sorted) | steps (DEM + FIRE) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut csv = String::from(
         "group,inflation,seeds,delta_e_percent_mean,delta_e_percent_se,delta_p_percent_mean,delta_p_percent_se,p_f_mean,p_f_se,kappa_e_mean,kappa_e_se,kappa_o_mean,kappa_o_se,chi2_dof_mean,chi2_dof_se,ratio_mean,ratio_se,e1_below_eb,rearranged_mean,rearranged_se\n",
     );
@@ -396,6 +474,14 @@ fn write_tables(
             }
             let col = |f: fn(&RunRow) -> f64| sel.iter().map(|r| f(r)).collect::<Vec<f64>>();
             let below = sel.iter().filter(|r| r.e_1 < r.e_b).count();
+            let spanning = sel.iter().filter(|r| r.rearranged > SPANNING).count();
+            let mut fr = col(|r| r.rearranged);
+            fr.sort_by(f64::total_cmp);
+            let dist = fr
+                .iter()
+                .map(|f| format!("{f:.2}"))
+                .collect::<Vec<_>>()
+                .join(" ");
             let steps = sel
                 .iter()
                 .map(|r| (r.dem_steps + r.fire_steps) as f64)
@@ -403,7 +489,7 @@ fn write_tables(
                 / sel.len() as f64;
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {}/{} | {} | {:.0} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {}/{} | {} | {}/{} | {} | {:.0} |",
                 g.name,
                 eps,
                 sel.len(),
@@ -417,6 +503,9 @@ fn write_tables(
                 below,
                 sel.len(),
                 fmt_ms(&col(|r| r.rearranged), 3),
+                spanning,
+                sel.len(),
+                dist,
                 steps
             );
             let mut line = format!("{},{eps},{}", g.name, sel.len());
@@ -441,7 +530,7 @@ fn write_tables(
     for g in chosen {
         let _ = writeln!(md, "- `{}`: {}", g.name, g.what);
     }
-    md.push_str("\nRearranged fraction: disks with |X_f − X_b| > 0.1 R1 = 0.045. The paper: ΔE 7.9–21.6 % with ΔP 7.3–21.5 % at P = 0.41; ΔE/E_b ~ 10⁻⁵ at P = 30.\n");
+    md.push_str("\nRearranged fraction: disks with |X_f − X_b| > 0.1 R1 = 0.045; a run is spanning when that fraction exceeds 0.5. The paper: ΔE 7.9–21.6 % with ΔP 7.3–21.5 % at P = 0.41; ΔE/E_b ~ 10⁻⁵ at P = 30.\n");
     amorph_io::write_atomic(&out.join(format!("{stem}.md")), md.as_bytes())?;
     amorph_io::write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes())?;
     Ok(())
