@@ -13,7 +13,8 @@ use std::sync::OnceLock;
 use amorph_contact::{Config, observe};
 use amorph_continuum::Solution;
 use amorph_cycle::{
-    CycleError, CycleEvent, CycleParams, CycleResults, Fields, Row, rattler_mask, run_cycle,
+    CycleError, CycleEvent, CycleParams, CycleResults, Fields, Row, STABLE_ROW_KEYS, rattler_mask,
+    run_cycle,
 };
 use amorph_io::read_config;
 use amorph_packing::{PackParams, Target};
@@ -157,24 +158,6 @@ fn reference_cycle_outputs_energies_and_fields() {
         serde_json::from_slice(&read(&dir.join("results.json"))).expect("results.json is JSON");
     let rows = json["rows"].as_array().expect("rows[]");
     assert_eq!(rows.len(), INFLATIONS.len());
-    const STABLE: [&str; 16] = [
-        "inflation",
-        "e_b",
-        "p_b",
-        "e_1",
-        "p_1",
-        "e_f",
-        "p_f",
-        "delta_e",
-        "delta_e_percent",
-        "kappa_e",
-        "kappa_o",
-        "chirality",
-        "lambda",
-        "mu",
-        "dissipation_integral",
-        "chi2_dof",
-    ];
     // NaN is written as null; these are NaN exactly when μ could not be obtained
     const NAN_WITH_MU: [&str; 5] = [
         "mu",
@@ -185,7 +168,7 @@ fn reference_cycle_outputs_energies_and_fields() {
     ];
     for (jrow, row) in rows.iter().zip(&results.rows) {
         let obj = jrow.as_object().expect("row object");
-        for key in STABLE {
+        for key in STABLE_ROW_KEYS {
             let v = obj
                 .get(key)
                 .unwrap_or_else(|| panic!("results.json rows[] lacks `{key}`"));
@@ -198,7 +181,10 @@ fn reference_cycle_outputs_energies_and_fields() {
         assert_eq!(obj["inflation"].as_f64(), Some(row.inflation));
         assert_eq!(obj["e_b"].as_f64(), Some(row.e_b));
         assert_eq!(obj["delta_e"].as_f64(), Some(row.delta_e));
-        assert_eq!(obj["chirality"].as_i64(), Some(row.chirality as i64));
+        assert_eq!(
+            obj["chirality"].as_i64(),
+            Some(i64::from(i8::from(row.chirality)))
+        );
         // every top-level number is finite (JSON null = NaN/inf) except the μ family
         for (key, v) in obj {
             if v.is_null() {
@@ -268,7 +254,6 @@ fn reference_cycle_outputs_energies_and_fields() {
         for (name, v) in finite {
             assert!(v.is_finite(), "{ctx}: {name} = {v}");
         }
-        assert!(row.chirality == 1 || row.chirality == -1);
         assert!(row.kappa_e >= 0.0 && row.kappa_o >= 0.0 && row.chi2_dof > 0.0);
         // μ: NaN only in the documented case, otherwise the §6 formula
         let mu = mu_from_row(row, r_in);

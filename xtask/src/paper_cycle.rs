@@ -9,7 +9,7 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use amorph_continuum::Profile;
+use amorph_continuum::{Profile, ThetaBc};
 use amorph_cycle::{CycleEvent, CycleParams, CycleResults, Row, run_cycle};
 use amorph_io::FitCurves;
 use amorph_packing::{Progress, Target};
@@ -301,8 +301,8 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
             row.chirality,
             row.chi2_dof,
             row.elastic_chi2_dof,
-            row.bc_theta_in,
-            row.bc_theta_out,
+            row.bc_theta_in.map_or("", ThetaBc::name),
+            row.bc_theta_out.map_or("", ThetaBc::name),
             row.mu,
             row.dissipation_integral,
             row.kappa_o2_i,

@@ -43,24 +43,7 @@ fn cycle_writes_results_with_the_stable_keys_and_refuses_to_overwrite() {
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
     let row = &v["rows"][0];
-    for k in [
-        "inflation",
-        "e_b",
-        "p_b",
-        "e_1",
-        "p_1",
-        "e_f",
-        "p_f",
-        "delta_e",
-        "delta_e_percent",
-        "kappa_e",
-        "kappa_o",
-        "chirality",
-        "lambda",
-        "mu",
-        "dissipation_integral",
-        "chi2_dof",
-    ] {
+    for k in amorph_cycle::STABLE_ROW_KEYS {
         assert!(row.get(k).is_some(), "results.json rows[0] lacks {k}");
     }
     assert!((row["inflation"].as_f64().unwrap() - 0.1).abs() < 1e-15);

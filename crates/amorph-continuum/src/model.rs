@@ -56,6 +56,13 @@ impl From<Chirality> for i8 {
     }
 }
 
+impl std::fmt::Display for Chirality {
+    /// `1` or `-1`, as serialised (width and alignment apply).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        std::fmt::Display::fmt(&i8::from(*self), f)
+    }
+}
+
 impl TryFrom<i8> for Chirality {
     type Error = ContinuumError;
     fn try_from(s: i8) -> Result<Self, Self::Error> {
@@ -172,6 +179,13 @@ impl ThetaBc {
             ThetaBc::Dirichlet => "dirichlet",
             ThetaBc::Free => "free",
         }
+    }
+}
+
+impl std::fmt::Display for ThetaBc {
+    /// [`ThetaBc::name`] (width and alignment apply).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
     }
 }
 

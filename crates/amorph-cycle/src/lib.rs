@@ -33,6 +33,7 @@
 //! - Every stage's relaxation converged to F_max < f_tol, or the run stops with an error
 //!   that says which stage and how far it got; checkpoints of finished stages are kept.
 
+pub mod analysis;
 pub mod fields;
 pub mod lammps;
 pub mod lock;
@@ -41,8 +42,11 @@ mod run;
 /// The file formats (the `amorph-io` crate).
 pub use amorph_io as io;
 
+pub use analysis::{
+    CycleAnalysis, LegFit, LegRelaxation, RelaxedState, Row, STABLE_ROW_KEYS, analyse_cycle,
+};
 pub use fields::{Fields, polar_profile, rattler_mask};
 pub use run::{
-    CycleError, CycleEvent, CycleParams, CycleResults, LegFit, Row, is_run_directory, run_cycle,
-    stage_tag, validate,
+    CycleError, CycleEvent, CycleParams, CycleResults, is_run_directory, run_cycle, stage_tag,
+    validate,
 };

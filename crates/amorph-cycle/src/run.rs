@@ -5,15 +5,12 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use amorph_contact::{Config, Observables, observe};
-use amorph_continuum::{
-    Chirality, FitOptions, FitResult, Geometry, Profile, Solution, elastic_d_r, fit,
-};
-use amorph_dissipation::{Annulus, CycleEnergies, DissipationIntegral, SampledProfiles};
+use amorph_continuum::FitOptions;
 use amorph_dynamics::{InertialParams, damped_md};
 use amorph_packing::{Dynamics, PackParams, Packing, Progress, RelaxReport, pack, relax_dynamics};
 use serde::{Deserialize, Serialize};
 
-use crate::fields::{Fields, polar_profile, rattler_mask};
+use crate::analysis::{LegRelaxation, RelaxedState, Row, analyse_cycle};
 use crate::io::{self, ConfigFile, Metadata};
 
 /// Parameters of a cycle run (also the schema of `amorph cycle --config run.toml`).
@@ -79,7 +76,7 @@ pub enum CycleError {
     /// A checkpoint was made with other parameters than this run's (so resuming from it
     /// would mix two runs).
     #[error(
-        "checkpoint {} was made with different parameters; use another --out, or delete the directory to start over",
+        "checkpoint {} was made with different parameters, so resuming from it would mix two runs; use another run directory, or delete this one to start over",
         path.display()
     )]
     ParamsMismatch {
@@ -91,7 +88,7 @@ pub enum CycleError {
     Locked(String),
     /// The caller asked to stop (progress callback returned Break); finished stages are
     /// checkpointed.
-    #[error("stopped after stage {0}; rerun with --resume to continue")]
+    #[error("stopped after stage {0}; resume the run to continue")]
     Interrupted(String),
     /// A contact-engine error.
     #[error(transparent)]
@@ -112,141 +109,6 @@ pub enum CycleEvent<'a> {
     /// Something the user should know that is not an error (a stale lock taken over,
     /// leftover temporary files removed).
     Note(&'a str),
-}
-
-/// The fit of one leg.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct LegFit {
-    /// Geometry used (r_in, r_out, imposed d0).
-    pub geometry: Geometry,
-    /// The fit, or why it failed.
-    pub fit: Option<FitResult>,
-    /// Error message if the fit failed.
-    pub error: Option<String>,
-}
-
-/// One inflation's results; the first keys are a stable interface for scripts.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Row {
-    /// ε.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub inflation: f64,
-    /// Energy and virial pressure before inflation.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub e_b: f64,
-    /// P_b.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_b: f64,
-    /// Relaxed, inflated.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub e_1: f64,
-    /// P_1.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_1: f64,
-    /// Relaxed, deflated (final).
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub e_f: f64,
-    /// P_f.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_f: f64,
-    /// ΔE = E_b − E_f.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub delta_e: f64,
-    /// 100 ΔE / E_b.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub delta_e_percent: f64,
-    /// Inflation-leg fit: κe.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub kappa_e: f64,
-    /// κo.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub kappa_o: f64,
-    /// Chirality ±1.
-    pub chirality: i32,
-    /// λ̃.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub lambda: f64,
-    /// Shear modulus from the central-disk force (physics.md §8); NaN if not obtainable.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub mu: f64,
-    /// I from the measured profiles (physics.md §7), with μ and the fitted chirality.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub dissipation_integral: f64,
-    /// χ²/dof of the inflation-leg fit.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub chi2_dof: f64,
-    /// I from the fitted solutions of both legs.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub dissipation_integral_fit: f64,
-    /// I/μ from the measured profiles (independent of the μ estimate).
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub dissipation_integral_per_mu: f64,
-    /// ΔE / A.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub delta_e_per_area: f64,
-    /// κo² I (the prediction of ΔE/A).
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub kappa_o2_i: f64,
-    /// (ΔE/A) / (κo² I).
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub ratio: f64,
-    /// χ²/dof of the elastic (κ = 0) solution for the inflation leg.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub elastic_chi2_dof: f64,
-    /// Tangential boundary conditions chosen by the inflation fit.
-    pub bc_theta_in: String,
-    /// At the outer wall.
-    pub bc_theta_out: String,
-    /// Central-disk pressure before and after inflation.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_in_b: f64,
-    /// P_in of the inflated state.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_in_1: f64,
-    /// Wall pressures of the three states.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_wall_b: f64,
-    /// P_wall of the inflated state.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_wall_1: f64,
-    /// P_wall of the final state.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub p_wall_f: f64,
-    /// Energy bookkeeping (work at the instantaneous changes, releases in relaxations).
-    pub energies: CycleEnergies,
-    /// Disks kept in the field statistics (non-rattlers in all three states).
-    pub disks_used: usize,
-    /// RMS of the residual field X_f − X_b over the kept disks.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub residual_rms: f64,
-    /// 100 (P_b − P_f) / P_b.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub delta_p_percent: f64,
-    /// FIRE steps of the inflation and deflation relaxations.
-    pub fire_steps: [u64; 2],
-    /// Damped-dynamics steps of the inflation and deflation relaxations (0 with FIRE).
-    #[serde(default)]
-    pub dem_steps: [u64; 2],
-    /// Energy removed by the contact dashpots in the inflation and deflation relaxations.
-    #[serde(default)]
-    pub dissipated_normal: [f64; 2],
-    /// Energy removed by viscous damping in the inflation and deflation relaxations.
-    #[serde(default)]
-    pub dissipated_viscous: [f64; 2],
-    /// Kinetic energy when the damped dynamics stopped (or handed off), per leg.
-    #[serde(default)]
-    pub kinetic_at_stop: [f64; 2],
-    /// The inflation-leg fit in full.
-    pub inflation_fit: LegFit,
-    /// The deflation-leg fit in full (d0 = −ε r_in on the same annulus).
-    pub deflation_fit: LegFit,
-}
-
-/// Reads an `f64` that serde_json wrote as `null` because it was NaN (JSON has no NaN;
-/// `mu`, the fit results and what depends on them are NaN by design when not obtainable),
-/// so that a results.json reads back into [`CycleResults`].
-fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Everything a run produced (written as `results.json`).
@@ -442,21 +304,6 @@ fn energy_of(cfg: &Config, params: &CycleParams) -> Result<Observables, CycleErr
     Ok(observe(cfg, params.pack.contact)?.0)
 }
 
-fn fit_leg(profile: &Profile, geometry: Geometry, opts: &FitOptions) -> LegFit {
-    match fit(profile, &geometry, opts) {
-        Ok(f) => LegFit {
-            geometry,
-            fit: Some(f),
-            error: None,
-        },
-        Err(e) => LegFit {
-            geometry,
-            fit: None,
-            error: Some(e.to_string()),
-        },
-    }
-}
-
 /// The label of an inflation's stages and files (`eps-0.1500`).
 pub fn stage_tag(eps: f64) -> String {
     format!("eps-{eps:.4}")
@@ -649,190 +496,52 @@ pub fn run_cycle(
         let mut x_f = x_1.clone();
         let (rep2, w_out) = ctx.relax_stage(&format!("{tag}-final"), &mut x_f, &down)?;
         let (obs_f, counts_f) = observe(&x_f, params.pack.contact)?;
-        // with K > 1 sub-steps, "E_b⁺" and "E_1⁺" are effective: E + the summed jumps
-        let energies = CycleEnergies::new(
-            obs_b.energy,
-            obs_b.energy + w_in,
-            obs_1.energy,
-            obs_1.energy + w_out,
-            obs_f.energy,
-        )
-        .map_err(|e| CycleError::BadParameter(format!("energy bookkeeping: {e}")))?;
-
-        // fields and profiles
-        let fields = Fields::new(&x_b.pos, &x_1.pos, &x_f.pos);
-        let mask = rattler_mask(&[&counts_b, &counts_1, &counts_f]);
-        let n_bins = (((r_out - r_in) / params.bin_width).floor() as usize).max(1);
-        let prof1 = polar_profile(&x_b.pos, &fields.d1, &mask, r_in, r_out, n_bins);
-        let prof2 = polar_profile(&x_1.pos, &fields.d2, &mask, r_in, r_out, n_bins);
-        let d0 = eps * r_in;
-        let geom1 = Geometry { r_in, r_out, d0 };
-        let geom2 = Geometry {
-            r_in,
-            r_out,
-            d0: -d0,
-        };
-        let fit1 = fit_leg(&prof1, geom1, &params.fit);
-        let fit2 = fit_leg(&prof2, geom2, &params.fit);
-        write_profile(
-            &dir.join("profiles").join(format!("{tag}-inflation.csv")),
-            &prof1,
-        )?;
-        write_profile(
-            &dir.join("profiles").join(format!("{tag}-deflation.csv")),
-            &prof2,
-        )?;
-
-        // μ from the central-disk force: ΔP_in = −μ σ̂_rr(r_in)
-        let p_in_b = obs_b.p_in;
-        // the inflated state's central-disk force per unit length of the *original* r_in
-        let p_in_1 = obs_1.p_in * obs_1.r_in / r_in;
-        let sol1 = fit1
-            .fit
-            .as_ref()
-            .and_then(|f| Solution::new(&f.params(), &geom1, f.bc()).ok());
-        let sol2 = fit2
-            .fit
-            .as_ref()
-            .and_then(|f| Solution::new(&f.params(), &geom2, f.bc()).ok());
-        let mu = sol1
-            .as_ref()
-            .map(|s| {
-                let srr = s.eval(r_in).sigma_rr;
-                (p_in_1 - p_in_b) / (-srr)
-            })
-            .filter(|m| m.is_finite() && *m > 0.0)
-            .unwrap_or(f64::NAN);
-        let (kappa_e, kappa_o, chirality, lambda, chi2_dof, elastic_chi2_dof, bc_in, bc_out) =
-            match &fit1.fit {
-                Some(f) => (
-                    f.kappa_e,
-                    f.kappa_o,
-                    f.chirality.sign() as i32,
-                    f.lambda,
-                    f.chi2_dof,
-                    f.elastic_chi2_dof,
-                    f.bc_theta_in.name().to_string(),
-                    f.bc_theta_out.name().to_string(),
-                ),
-                None => (
-                    f64::NAN,
-                    f64::NAN,
-                    1,
-                    f64::NAN,
-                    f64::NAN,
-                    f64::NAN,
-                    String::new(),
-                    String::new(),
-                ),
-            };
-        let dchir = fit1
-            .fit
-            .as_ref()
-            .map_or(Chirality::Positive, |f| f.chirality);
-        let annulus =
-            Annulus::new(r_in, r_out).map_err(|e| CycleError::BadParameter(e.to_string()))?;
-        // For I both legs are projected on the polar frame of the same positions (X_b), so
-        // that an exactly reversible cycle (d2 = −d1 disk by disk) gives I = 0 exactly; the
-        // fitted profiles above use each leg's own reference positions (physics.md §4).
-        let prof2_b = polar_profile(&x_b.pos, &fields.d2, &mask, r_in, r_out, n_bins);
-        let used: Vec<usize> = (0..n_bins).filter(|&b| prof1.count[b] > 0).collect();
-        let pick = |v: &[f64]| used.iter().map(|&b| v[b]).collect::<Vec<f64>>();
-        let (rr, a, b, c, d) = (
-            pick(&prof1.r),
-            pick(&prof1.d_r),
-            pick(&prof1.d_theta),
-            pick(&prof2_b.d_r),
-            pick(&prof2_b.d_theta),
-        );
-        let sampled = SampledProfiles {
-            r: &rr,
-            d1_r: &a,
-            d1_theta: &b,
-            d2_r: &c,
-            d2_theta: &d,
-        };
-        let i_per_mu = DissipationIntegral::new(annulus, 1.0, dchir)
-            .and_then(|di| di.sampled(&sampled))
-            .unwrap_or(f64::NAN);
-        let i_meas = i_per_mu * mu;
-        let i_fit = match (&sol1, &sol2) {
-            (Some(s1), Some(s2)) if mu.is_finite() => DissipationIntegral::new(annulus, mu, dchir)
-                .and_then(|di| di.continuous(|r| s1.displacement(r), |r| s2.displacement(r)))
-                .unwrap_or(f64::NAN),
-            _ => f64::NAN,
-        };
-        let kappa_o2_i = kappa_o * kappa_o * i_meas;
-        let delta_e = energies.delta_e();
-        let residual = fields.residual();
-        let kept: Vec<usize> = (0..mask.len()).filter(|&i| mask[i]).collect();
-        let residual_rms = if kept.is_empty() {
-            0.0
-        } else {
-            (kept
-                .iter()
-                .map(|&i| residual[i].length_squared())
-                .sum::<f64>()
-                / kept.len() as f64)
-                .sqrt()
-        };
-        write_fit_curves(
-            &dir.join("profiles").join(format!("{tag}-fit.csv")),
-            &geom1,
-            sol1.as_ref(),
-            sol2.as_ref(),
-        )?;
-        rows.push(Row {
-            inflation: eps,
-            e_b: obs_b.energy,
-            p_b: obs_b.pressure,
-            e_1: obs_1.energy,
-            p_1: obs_1.pressure,
-            e_f: obs_f.energy,
-            p_f: obs_f.pressure,
-            delta_e,
-            delta_e_percent: energies.delta_e_percent(),
-            kappa_e,
-            kappa_o,
-            chirality,
-            lambda,
-            mu,
-            dissipation_integral: i_meas,
-            chi2_dof,
-            dissipation_integral_fit: i_fit,
-            dissipation_integral_per_mu: i_per_mu,
-            delta_e_per_area: delta_e / area,
-            kappa_o2_i,
-            ratio: (delta_e / area) / kappa_o2_i,
-            elastic_chi2_dof,
-            bc_theta_in: bc_in,
-            bc_theta_out: bc_out,
-            p_in_b,
-            p_in_1: obs_1.p_in,
-            p_wall_b: obs_b.p_wall,
-            p_wall_1: obs_1.p_wall,
-            p_wall_f: obs_f.p_wall,
-            energies,
-            disks_used: kept.len(),
-            residual_rms,
-            delta_p_percent: 100.0 * (obs_b.pressure - obs_f.pressure) / obs_b.pressure,
-            fire_steps: [fire_steps(&rep1), fire_steps(&rep2)],
-            dem_steps: [dem_sum(&rep1, |d| d.steps), dem_sum(&rep2, |d| d.steps)],
-            dissipated_normal: [
-                dem_sum(&rep1, |d| d.dissipated_normal),
-                dem_sum(&rep2, |d| d.dissipated_normal),
+        let analysis = analyse_cycle(
+            eps,
+            [
+                RelaxedState {
+                    config: &x_b,
+                    observables: &obs_b,
+                    counts: &counts_b,
+                },
+                RelaxedState {
+                    config: &x_1,
+                    observables: &obs_1,
+                    counts: &counts_1,
+                },
+                RelaxedState {
+                    config: &x_f,
+                    observables: &obs_f,
+                    counts: &counts_f,
+                },
             ],
-            dissipated_viscous: [
-                dem_sum(&rep1, |d| d.dissipated_viscous),
-                dem_sum(&rep2, |d| d.dissipated_viscous),
+            [
+                LegRelaxation {
+                    reports: &rep1,
+                    work: w_in,
+                },
+                LegRelaxation {
+                    reports: &rep2,
+                    work: w_out,
+                },
             ],
-            kinetic_at_stop: [
-                dem_sum(&rep1, |d| d.kinetic_energy),
-                dem_sum(&rep2, |d| d.kinetic_energy),
-            ],
-            inflation_fit: fit1,
-            deflation_fit: fit2,
-        });
+            params.bin_width,
+            &params.fit,
+        )?;
+        let profiles = dir.join("profiles");
+        io::write_profile_csv(
+            &profiles.join(format!("{tag}-inflation.csv")),
+            &analysis.inflation_profile,
+        )?;
+        io::write_profile_csv(
+            &profiles.join(format!("{tag}-deflation.csv")),
+            &analysis.deflation_profile,
+        )?;
+        io::write_fit_curves_csv(
+            &profiles.join(format!("{tag}-fit.csv")),
+            &analysis.fit_curves,
+        )?;
+        rows.push(analysis.row);
     }
     let results = CycleResults {
         version: format!("amorph {}", env!("CARGO_PKG_VERSION")),
@@ -863,13 +572,13 @@ pub fn is_run_directory(dir: &Path) -> bool {
 fn check_directory(dir: &Path, resume: bool) -> Result<(), CycleError> {
     if dir.exists() && !dir.is_dir() {
         return Err(CycleError::Directory(format!(
-            "{} exists and is not a directory; choose another --out",
+            "{} exists and is not a directory; choose another run directory",
             dir.display()
         )));
     }
     if !resume && (dir.join("checkpoints").exists() || dir.join("results.json").exists()) {
         return Err(CycleError::Directory(format!(
-            "{} already holds a run; pass --resume to continue it, or choose another --out",
+            "{} already holds a run; resume it to continue, or choose another run directory",
             dir.display()
         )));
     }
@@ -882,7 +591,7 @@ fn check_directory(dir: &Path, resume: bool) -> Result<(), CycleError> {
                 |e| e.file_name().to_string_lossy().into_owned(),
             );
             return Err(CycleError::Directory(format!(
-                "{} is not empty (it holds {name:?}, …) and is not a run directory (no checkpoints/ or results.json): a run would mix its files with those; choose a new or empty --out",
+                "{} is not empty (it holds {name:?}, …) and is not a run directory (no checkpoints/ or results.json): a run would mix its files with those; choose a new or empty run directory",
                 dir.display()
             )));
         }
@@ -919,20 +628,6 @@ fn remove_stale_temporaries(dir: &Path) -> usize {
     removed
 }
 
-fn fire_steps(reps: &[RelaxReport]) -> u64 {
-    reps.iter()
-        .map(|r| r.fire.as_ref().map_or(0, |f| f.steps))
-        .sum()
-}
-
-/// Σ over a stage's damped relaxations of one report quantity (zero with FIRE).
-fn dem_sum<T: std::iter::Sum<T> + Default>(
-    reps: &[RelaxReport],
-    q: impl Fn(&amorph_dynamics::DemReport) -> T,
-) -> T {
-    reps.iter().filter_map(|r| r.dem.as_ref()).map(q).sum()
-}
-
 /// Per-disk energy removed by the dampers in one stage, with the disk's position at the
 /// end of the stage: `id,x,y,radius,dissipated_normal,dissipated_viscous` (id from 1, as
 /// LAMMPS's; the central disk is not listed).
@@ -950,34 +645,6 @@ fn write_dissipation(path: &Path, cfg: &Config, t: &[[f64; 2]]) -> Result<(), Cy
         ));
     }
     io::write_atomic(path, s.as_bytes())?;
-    Ok(())
-}
-
-fn write_profile(path: &Path, p: &Profile) -> Result<(), CycleError> {
-    io::write_profile_csv(path, p)?;
-    Ok(())
-}
-
-fn write_fit_curves(
-    path: &Path,
-    geom: &Geometry,
-    s1: Option<&Solution>,
-    s2: Option<&Solution>,
-) -> Result<(), CycleError> {
-    let mut c = io::FitCurves::default();
-    let n = 200;
-    for k in 0..=n {
-        let r = geom.r_in + (geom.r_out - geom.r_in) * k as f64 / n as f64;
-        let (a, b) = s1.map_or((f64::NAN, f64::NAN), |s| s.displacement(r));
-        let (d, e) = s2.map_or((f64::NAN, f64::NAN), |s| s.displacement(r));
-        c.r.push(r);
-        c.d1_r.push(a);
-        c.d1_theta.push(b);
-        c.d2_r.push(d);
-        c.d2_theta.push(e);
-        c.d_r_elastic.push(elastic_d_r(geom, r));
-    }
-    io::write_fit_curves_csv(path, &c)?;
     Ok(())
 }
 

@@ -69,7 +69,7 @@ pub enum PackingError {
     BadParameter(String),
     /// The pressure search could not bracket or reach the target.
     #[error(
-        "pressure search failed after {iterations} relaxations: {reason}; last P = {last_p:.6} at r_out = {last_r_out:.6} (target {target}). Try a larger --pressure-tol or a different seed"
+        "pressure search failed after {iterations} relaxations: {reason}; last P = {last_p:.6} at r_out = {last_r_out:.6} (target {target}); loosen the pressure target's tolerance `rel_tol`, or change `seed`"
     )]
     PressureSearch {
         /// Relaxations performed.

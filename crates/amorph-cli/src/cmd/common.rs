@@ -159,12 +159,29 @@ pub fn wall_name(w: WallReff) -> &'static str {
     }
 }
 
-/// Advice appended to a failed relaxation's message (in terms of the CLI's flags).
+/// Advice appended to a failed packing's or relaxation's message, in terms of the CLI's
+/// flags (the libraries name their parameters by field name and know no flags).
 pub fn relax_advice(e: &amorph_packing::PackingError) -> &'static str {
     match e {
         amorph_packing::PackingError::Relax { .. } => {
             " (with the CLI: raise --max-steps, or loosen --f-tol)"
         }
+        amorph_packing::PackingError::PressureSearch { .. } => {
+            " (with the CLI: a larger --pressure-tol, or another --seed)"
+        }
+        _ => "",
+    }
+}
+
+/// Advice appended to a failed cycle's message, in terms of `amorph cycle`'s flags.
+pub fn cycle_advice(e: &amorph_cycle::CycleError) -> &'static str {
+    use amorph_cycle::CycleError as E;
+    match e {
+        E::Packing { error, .. } => relax_advice(error),
+        E::Directory(_) | E::ParamsMismatch { .. } => {
+            " (with the CLI: --out chooses the run directory, --resume continues the run in it)"
+        }
+        E::Interrupted(_) => " (with the CLI: rerun with --resume)",
         _ => "",
     }
 }

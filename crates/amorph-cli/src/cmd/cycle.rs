@@ -322,8 +322,10 @@ fn run_one(params: &CycleParams, out: &std::path::Path, args: &CycleArgs) -> any
             _ => {}
         }
         ControlFlow::Continue(())
-    })?;
+    });
     sink.finish();
+    // formatted here (not chained): the cycle error carries its cause in its own message
+    let results = results.map_err(|e| anyhow::anyhow!("{e}{}", common::cycle_advice(&e)))?;
     print_table(&results);
     if !quiet {
         eprintln!(
