@@ -10,7 +10,7 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use amorph_contact::{Config, observe};
+use amorph_contact::{Config, is_rattler, observe};
 use amorph_continuum::Solution;
 use amorph_cycle::{
     CycleError, CycleEvent, CycleParams, CycleResults, Fields, Row, STABLE_ROW_KEYS, rattler_mask,
@@ -355,7 +355,7 @@ fn reference_cycle_outputs_energies_and_fields() {
         let mask = rattler_mask(&[&cb, &c1, &cf]);
         let kept = mask.iter().filter(|&&m| m).count();
         assert_eq!(row.disks_used, kept, "{ctx}: disks_used");
-        assert_eq!(cb.iter().filter(|&&c| c < 3).count(), prep.rattlers);
+        assert_eq!(cb.iter().filter(|&&c| is_rattler(c)).count(), prep.rattlers);
         assert!(prep.rattlers > 0, "a jammed N = 600 packing has rattlers");
         assert!(
             row.disks_used <= N - prep.rattlers,
@@ -365,7 +365,10 @@ fn reference_cycle_outputs_energies_and_fields() {
         );
         for i in 0..N {
             if mask[i] {
-                assert!(cb[i] >= 3 && c1[i] >= 3 && cf[i] >= 3, "{ctx}: disk {i}");
+                assert!(
+                    !is_rattler(cb[i]) && !is_rattler(c1[i]) && !is_rattler(cf[i]),
+                    "{ctx}: disk {i}"
+                );
             }
         }
         for (leg, file) in [("inflation", 0), ("deflation", 1)] {

@@ -8,7 +8,7 @@ use amorph_contact::{ContactParams, WallReff};
 use amorph_cycle::lammps::{lmp_available, md_deck, parse_dump, run_lmp};
 use amorph_dynamics::{Dem, DemParams};
 use amorph_fire::FireParams;
-use amorph_packing::{r_out_for_phi, random_placement, relax};
+use amorph_packing::{bidisperse_disk_area, r_out_for_phi, random_placement, relax};
 
 /// Largest position and velocity differences after the same trajectory in both engines,
 /// and the largest speed (the scale of the velocity difference).
@@ -17,8 +17,7 @@ fn trajectory_difference(n: usize, p: DemParams, steps: u64, tag: &str) -> (f64,
         wall_reff: WallReff::Lammps,
         ..ContactParams::default()
     };
-    let area = std::f64::consts::PI
-        * (n.div_ceil(2) as f64 * 0.45f64.powi(2) + (n / 2) as f64 * 0.65f64.powi(2));
+    let area = bidisperse_disk_area(n, (0.45, 0.65));
     let r_out = r_out_for_phi(area, 0.65, 0.86);
     let mut cfg = random_placement(n, (0.45, 0.65), 0.65, r_out, 3).unwrap();
     relax(&mut cfg, contact, &FireParams::default()).unwrap();

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use amorph_contact::{Config, ContactParams, ForceField, Kernel};
 use amorph_fire::{FireError, FireParams, Objective, minimize};
-use amorph_packing::{random_placement, relax};
+use amorph_packing::{bidisperse_disk_area, random_placement, relax};
 
 /// Arguments of `cargo xtask bench`.
 #[derive(clap::Args)]
@@ -56,8 +56,7 @@ impl Objective for Disks<'_> {
 
 /// r_out for Φ = 0.85 with the central disk counted over π r_out² (the LAMMPS reference).
 fn r_out_lammps_phi(n: usize, r_in: f64, phi: f64) -> f64 {
-    let area: f64 =
-        n.div_ceil(2) as f64 * 0.45f64.powi(2) + (n / 2) as f64 * 0.65f64.powi(2) + r_in * r_in;
+    let area = bidisperse_disk_area(n, (0.45, 0.65)) / std::f64::consts::PI + r_in * r_in;
     (area / phi).sqrt()
 }
 

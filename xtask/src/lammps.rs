@@ -12,7 +12,7 @@ use std::process::Command;
 
 use amorph_contact::{ContactParams, WallReff, observe};
 use amorph_fire::FireParams;
-use amorph_packing::{r_out_for_phi, random_placement, relax};
+use amorph_packing::{bidisperse_disk_area, r_out_for_phi, random_placement, relax};
 use anyhow::{Context, bail};
 
 /// Arguments of `cargo xtask lammps`.
@@ -60,8 +60,7 @@ pub fn run(args: &LammpsArgs) -> anyhow::Result<()> {
     let dir = crate::root().join("target/lammps");
     std::fs::create_dir_all(&dir)?;
     let (r1, r2, r_in) = (0.45f64, 0.65f64, 0.65);
-    let area = std::f64::consts::PI
-        * (args.n.div_ceil(2) as f64 * r1 * r1 + (args.n / 2) as f64 * r2 * r2);
+    let area = bidisperse_disk_area(args.n, (r1, r2));
     let r_out = r_out_for_phi(area, r_in, args.phi);
     let mut cfg = random_placement(args.n, (r1, r2), r_in, r_out, args.seed)?;
     let contact = ContactParams {

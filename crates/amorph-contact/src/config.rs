@@ -3,6 +3,8 @@
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
+use crate::annulus::Annulus;
+
 /// Errors at the edges of the contact engine (bad input).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -39,6 +41,14 @@ pub enum ContactError {
         /// central disk radius
         r_in: f64,
         /// wall radius
+        r_out: f64,
+    },
+    /// An annulus's radii are not 0 ≤ r_in < r_out, both finite.
+    #[error("an annulus needs 0 <= r_in < r_out, both finite; got r_in = {r_in}, r_out = {r_out}")]
+    BadAnnulus {
+        /// inner radius
+        r_in: f64,
+        /// outer radius
         r_out: f64,
     },
     /// A contact parameter is out of range.
@@ -127,9 +137,14 @@ impl Config {
         self.pos.len()
     }
 
-    /// Container area A = π (r_out² − r_in²).
+    /// Container area A = π (r_out² − r_in²) ([`Annulus::area`]).
     pub fn area(&self) -> f64 {
-        std::f64::consts::PI * (self.r_out * self.r_out - self.r_in * self.r_in)
+        crate::annulus::area(self.r_in, self.r_out)
+    }
+
+    /// The container as an [`Annulus`] (an error if r_in, r_out are not a valid annulus).
+    pub fn annulus(&self) -> Result<Annulus, ContactError> {
+        Annulus::new(self.r_in, self.r_out)
     }
 
     /// Total area of the mobile disks, Σ π R_i².

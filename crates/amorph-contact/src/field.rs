@@ -5,6 +5,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use wide::f64x2;
 
+use crate::annulus::{touches_central, touches_wall};
 use crate::config::{Config, ContactError};
 use crate::hertz::hertz_force;
 use crate::neighbour::NeighbourList;
@@ -549,14 +550,13 @@ impl ForceField {
             .collect();
         for &i in &self.list.inner {
             let i = i as usize;
-            let s = self.radius[i] + self.r_in;
-            if pos[i].length_squared() < s * s {
+            if touches_central(pos[i], self.radius[i], self.r_in) {
                 count[i] += 1;
             }
         }
         for &i in &self.list.wall {
             let i = i as usize;
-            if pos[i].length() + self.radius[i] > self.r_out {
+            if touches_wall(pos[i], self.radius[i], self.r_out) {
                 count[i] += 1;
             }
         }

@@ -52,6 +52,7 @@
 //! protocol (amorph-packing, amorph-cycle); friction, tangential forces, polydisperse
 //! walls or periodic boxes.
 
+mod annulus;
 mod config;
 mod damped;
 mod field;
@@ -59,9 +60,12 @@ mod hertz;
 mod neighbour;
 mod observe;
 
+pub use annulus::{Annulus, touches_central, touches_wall};
 pub use config::{Config, ContactError};
 pub use damped::{DISK_MASS, NormalDamping};
 pub use field::{CHUNK, ContactParams, ForceField, Kernel, Totals, WallReff};
 pub use hertz::{hertz_energy, hertz_force};
 pub use neighbour::NeighbourList;
-pub use observe::{Observables, brute_force_contacts, check_finite_forces, observe};
+pub use observe::{
+    Observables, RATTLER_CONTACTS, brute_force_contacts, check_finite_forces, is_rattler, observe,
+};

@@ -3,8 +3,19 @@
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
+use crate::annulus::{touches_central, touches_wall};
 use crate::config::{Config, ContactError};
 use crate::field::{ContactParams, ForceField};
+
+/// A mobile disk with fewer contacts than this (disks, wall and central disk counted) is a
+/// rattler: it carries no load and is left out of contact numbers and field statistics.
+pub const RATTLER_CONTACTS: u32 = 3;
+
+/// Whether a disk with `contacts` contacts is a rattler (fewer than [`RATTLER_CONTACTS`]).
+#[inline]
+pub fn is_rattler(contacts: u32) -> bool {
+    contacts < RATTLER_CONTACTS
+}
 
 /// The observables of one configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -30,7 +41,7 @@ pub struct Observables {
     pub f_max: f64,
     /// Number of contacts (disk–disk pairs, disk–wall and disk–central-disk).
     pub contacts: usize,
-    /// Number of rattlers: mobile disks with fewer than 3 contacts.
+    /// Number of rattlers: mobile disks with fewer than 3 contacts ([`is_rattler`]).
     pub rattlers: usize,
     /// Mean contact number of the non-rattlers (each disk–disk contact counts for both).
     pub z: f64,
@@ -62,18 +73,14 @@ pub fn observe(
     // disk–disk contacts are counted at both ends; wall and central contacts once
     let ends: usize = counts.iter().map(|&c| c as usize).sum();
     let single: usize = (0..n)
-        .filter(|&i| {
-            let l = cfg.pos[i].length();
-            let r = cfg.radius[i];
-            l + r > cfg.r_out
-        })
+        .filter(|&i| touches_wall(cfg.pos[i], cfg.radius[i], cfg.r_out))
         .count()
         + (0..n)
-            .filter(|&i| cfg.pos[i].length() < cfg.radius[i] + cfg.r_in)
+            .filter(|&i| touches_central(cfg.pos[i], cfg.radius[i], cfg.r_in))
             .count();
     let contacts = (ends - single) / 2 + single;
-    let rattlers = counts.iter().filter(|&&c| c < 3).count();
-    let nonr: Vec<u32> = counts.iter().copied().filter(|&c| c >= 3).collect();
+    let rattlers = counts.iter().filter(|&&c| is_rattler(c)).count();
+    let nonr: Vec<u32> = counts.iter().copied().filter(|&c| !is_rattler(c)).collect();
     let z = if nonr.is_empty() {
         0.0
     } else {

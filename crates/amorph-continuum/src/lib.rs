@@ -3,7 +3,9 @@
 //! One job: solve the mesoscopic theory of the paper (its Eq. 3, physics.md §5) for the
 //! axisymmetric displacement d = d_r(r) r̂ + d_θ(r) θ̂ of an annulus r_in ≤ r ≤ r_out whose
 //! inner wall is pushed out by d0, and fit the screening parameters to a measured radial
-//! profile. This crate knows nothing about particles: its input is a radial profile.
+//! profile. This crate knows nothing about particles: its input is a radial profile. It
+//! takes one type from amorph-contact, [`Annulus`], the one owner of the annulus's
+//! geometry and area ([`Geometry::new`]).
 //!
 //! ## Conventions
 //!
@@ -63,3 +65,7 @@ pub use fit::{
     BcChoice, BcFit, FitOptions, FitResult, Profile, elastic_chi2, fit, fit_all_bc, fit_fixed_bc,
 };
 pub use model::{Bc, Chirality, Geometry, Params, Point, ThetaBc, elastic_d_r, elastic_dd_r};
+
+/// The annulus (amorph-contact's, the one owner of its geometry and area), re-exported so
+/// that a user of this crate needs no other for [`Geometry::new`].
+pub use amorph_contact::Annulus;

@@ -1,6 +1,7 @@
 //! Parameters, geometry, boundary conditions and the evaluated point.
 
 use crate::ContinuumError;
+use amorph_contact::Annulus;
 use serde::{Deserialize, Serialize};
 
 /// Sign s of the odd screening term, Γ = κe² 1 + s κo² J with J = [[0, −1], [1, 0]].
@@ -123,7 +124,8 @@ impl Params {
     }
 }
 
-/// The annulus and the imposed inflation.
+/// The annulus and the imposed inflation: the boundary-value problem's geometry. The
+/// annulus itself (and its area) is [`Annulus`]'s: [`Geometry::new`], [`Geometry::annulus`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Geometry {
     /// Inner radius (the central disk), > 0.
@@ -135,6 +137,21 @@ pub struct Geometry {
 }
 
 impl Geometry {
+    /// The annulus `annulus` with the inner wall pushed out by `d0`.
+    pub fn new(annulus: Annulus, d0: f64) -> Self {
+        Geometry {
+            r_in: annulus.r_in(),
+            r_out: annulus.r_out(),
+            d0,
+        }
+    }
+
+    /// The annulus r_in ≤ r ≤ r_out (an error if the radii are not one).
+    pub fn annulus(&self) -> Result<Annulus, ContinuumError> {
+        Annulus::new(self.r_in, self.r_out)
+            .map_err(|e| ContinuumError::InvalidGeometry(e.to_string()))
+    }
+
     /// Check 0 < r_in < r_out, all finite.
     pub fn validate(&self) -> Result<(), ContinuumError> {
         if !(self.r_in.is_finite() && self.r_in > 0.0) {

@@ -6,7 +6,7 @@ use amorph_contact::{Config, Observables};
 use amorph_continuum::{
     Chirality, FitOptions, FitResult, Geometry, Profile, Solution, ThetaBc, elastic_d_r, fit,
 };
-use amorph_dissipation::{Annulus, CycleEnergies, DissipationIntegral, SampledProfiles};
+use amorph_dissipation::{CycleEnergies, DissipationIntegral, SampledProfiles};
 use amorph_io::FitCurves;
 use amorph_packing::RelaxReport;
 use serde::{Deserialize, Serialize};
@@ -240,7 +240,8 @@ pub fn analyse_cycle(
     let (x_b, x_1, x_f) = (b.config, one.config, f.config);
     let (obs_b, obs_1, obs_f) = (b.observables, one.observables, f.observables);
     let (rep1, rep2) = (inflation.reports, deflation.reports);
-    let (r_in, r_out, area) = (x_b.r_in, x_b.r_out, x_b.area());
+    let annulus = x_b.annulus()?;
+    let (r_in, r_out, area) = (annulus.r_in(), annulus.r_out(), annulus.area());
     // with K > 1 sub-steps, "E_b⁺" and "E_1⁺" are effective: E + the summed jumps
     let energies = CycleEnergies::new(
         obs_b.energy,
@@ -258,12 +259,8 @@ pub fn analyse_cycle(
     let prof1 = polar_profile(&x_b.pos, &fields.d1, &mask, r_in, r_out, n_bins);
     let prof2 = polar_profile(&x_1.pos, &fields.d2, &mask, r_in, r_out, n_bins);
     let d0 = eps * r_in;
-    let geom1 = Geometry { r_in, r_out, d0 };
-    let geom2 = Geometry {
-        r_in,
-        r_out,
-        d0: -d0,
-    };
+    let geom1 = Geometry::new(annulus, d0);
+    let geom2 = Geometry::new(annulus, -d0);
     let fit1 = fit_leg(&prof1, geom1, fit_options);
     let fit2 = fit_leg(&prof2, geom2, fit_options);
 
@@ -301,7 +298,6 @@ pub fn analyse_cycle(
         .fit
         .as_ref()
         .map_or(Chirality::Positive, |f| f.chirality);
-    let annulus = Annulus::new(r_in, r_out).map_err(|e| CycleError::BadParameter(e.to_string()))?;
     // For I both legs are projected on the polar frame of the same positions (X_b), so
     // that an exactly reversible cycle (d2 = −d1 disk by disk) gives I = 0 exactly; the
     // fitted profiles above use each leg's own reference positions (physics.md §4).

@@ -1,13 +1,16 @@
 //! Displacement fields and their angle-averaged radial profiles (physics.md §4).
 
+use amorph_contact::is_rattler;
 use amorph_continuum::Profile;
 use glam::DVec2;
 
 /// Mask of the disks kept in displacement statistics: `true` unless the disk is a rattler
-/// (fewer than 3 contacts) in any of the given states' contact counts.
+/// ([`amorph_contact::is_rattler`]) in any of the given states' contact counts.
 pub fn rattler_mask(counts: &[&[u32]]) -> Vec<bool> {
     let n = counts.first().map_or(0, |c| c.len());
-    (0..n).map(|i| counts.iter().all(|c| c[i] >= 3)).collect()
+    (0..n)
+        .map(|i| counts.iter().all(|c| !is_rattler(c[i])))
+        .collect()
 }
 
 /// The displacement fields of one cycle, per disk.

@@ -11,34 +11,9 @@ use crate::quadrature::{self, Estimate, QuadratureOptions};
 /// as the continuum solver's, so a fitted chirality passes straight into I.
 pub use amorph_continuum::Chirality;
 
-/// The annulus r_in ≤ r ≤ r_out (lengths in the paper's units).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Annulus {
-    r_in: f64,
-    r_out: f64,
-}
-
-impl Annulus {
-    /// Checks 0 ≤ r_in < r_out, both finite.
-    pub fn new(r_in: f64, r_out: f64) -> Result<Self, DissipationError> {
-        if !(r_in.is_finite() && r_out.is_finite() && r_in >= 0.0 && r_out > r_in) {
-            return Err(DissipationError::InvalidGeometry { r_in, r_out });
-        }
-        Ok(Annulus { r_in, r_out })
-    }
-    /// Inner radius (the central disk's, before inflation).
-    pub fn r_in(&self) -> f64 {
-        self.r_in
-    }
-    /// Outer wall radius.
-    pub fn r_out(&self) -> f64 {
-        self.r_out
-    }
-    /// A = π (r_out² − r_in²).
-    pub fn area(&self) -> f64 {
-        PI * (self.r_out * self.r_out - self.r_in * self.r_in)
-    }
-}
+/// The annulus r_in ≤ r ≤ r_out: amorph-contact's type (the one owner of its geometry
+/// and area), through amorph-continuum.
+pub use amorph_continuum::Annulus;
 
 /// Angle-averaged polar components of both legs' fields at increasing radii (e.g. bin
 /// centres): d1 = inflation field (X_1 − X_b), d2 = deflation field (X_f − X_1).
@@ -236,11 +211,12 @@ impl DissipationIntegral {
 
     fn check_inside(&self, p: &SampledProfiles<'_>) -> Result<(), DissipationError> {
         let (first, last) = (p.r[0], p.r[p.r.len() - 1]);
-        if first < self.annulus.r_in || last > self.annulus.r_out {
+        if first < self.annulus.r_in() || last > self.annulus.r_out() {
             return Err(DissipationError::InvalidProfiles {
                 reason: format!(
                     "samples span [{first}, {last}], outside the annulus [{}, {}]",
-                    self.annulus.r_in, self.annulus.r_out
+                    self.annulus.r_in(),
+                    self.annulus.r_out()
                 ),
             });
         }
@@ -286,9 +262,9 @@ impl DissipationIntegral {
             }
         }
         let wall = |r: f64, w: &WallValues| (r, r * cross(w.d1_r, w.d1_theta, w.d2_r, w.d2_theta));
-        let pts = std::iter::once(wall(self.annulus.r_in, inner))
+        let pts = std::iter::once(wall(self.annulus.r_in(), inner))
             .chain(p.points())
-            .chain(std::iter::once(wall(self.annulus.r_out, outer)));
+            .chain(std::iter::once(wall(self.annulus.r_out(), outer)));
         Ok(self.prefactor() * trapezoid(pts))
     }
 
@@ -316,7 +292,7 @@ impl DissipationIntegral {
         F1: Fn(f64) -> (f64, f64),
         F2: Fn(f64) -> (f64, f64),
     {
-        let e = cross_moment_continuous(self.annulus.r_in, self.annulus.r_out, d1, d2, opts)?;
+        let e = cross_moment_continuous(self.annulus.r_in(), self.annulus.r_out(), d1, d2, opts)?;
         let c = self.prefactor();
         Ok(Estimate {
             value: c * e.value,

@@ -328,14 +328,8 @@ fn predicted_delta_e_uses_kappa_o_squared_and_the_area() {
 
 #[test]
 fn bad_input_is_rejected() {
-    assert!(matches!(
-        Annulus::new(2.0, 1.0),
-        Err(DissipationError::InvalidGeometry { .. })
-    ));
-    assert!(matches!(
-        Annulus::new(-1.0, 1.0),
-        Err(DissipationError::InvalidGeometry { .. })
-    ));
+    assert!(Annulus::new(2.0, 1.0).is_err());
+    assert!(Annulus::new(-1.0, 1.0).is_err());
     let ann = Annulus::new(1.0, 10.0).unwrap();
     for mu in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(matches!(

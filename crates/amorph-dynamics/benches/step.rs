@@ -6,7 +6,7 @@
 use amorph_contact::{Config, ContactParams};
 use amorph_dynamics::{Dem, DemParams};
 use amorph_fire::FireParams;
-use amorph_packing::{r_out_for_phi, random_placement, relax};
+use amorph_packing::{bidisperse_disk_area, r_out_for_phi, random_placement, relax};
 use divan::counter::ItemsCount;
 
 const STEPS: u64 = 200;
@@ -16,8 +16,7 @@ fn main() {
 }
 
 fn packing(n: usize) -> Config {
-    let area = std::f64::consts::PI
-        * (n.div_ceil(2) as f64 * 0.45f64.powi(2) + (n / 2) as f64 * 0.65f64.powi(2));
+    let area = bidisperse_disk_area(n, (0.45, 0.65));
     let mut cfg =
         random_placement(n, (0.45, 0.65), 0.65, r_out_for_phi(area, 0.65, 0.86), 1).unwrap();
     relax(

@@ -3,7 +3,7 @@
 
 use amorph_contact::{Config, ContactParams, ForceField, NormalDamping};
 use amorph_dynamics::{Dem, DemParams, DynamicsError, ForceMeasure, Stop, damped_md};
-use amorph_packing::{r_out_for_phi, random_placement};
+use amorph_packing::{bidisperse_disk_area, r_out_for_phi, random_placement};
 use glam::DVec2;
 
 fn params(dt: f64, gamma_n: f64, gamma_viscous: f64) -> DemParams {
@@ -18,7 +18,7 @@ fn params(dt: f64, gamma_n: f64, gamma_viscous: f64) -> DemParams {
 /// A dense, overlapping random configuration of `n` disks (Φ = 0.9, unrelaxed).
 fn overlapping(n: usize, seed: u64) -> Config {
     let (r1, r2) = (0.45f64, 0.65f64);
-    let area = std::f64::consts::PI * (n.div_ceil(2) as f64 * r1 * r1 + (n / 2) as f64 * r2 * r2);
+    let area = bidisperse_disk_area(n, (r1, r2));
     let r_out = r_out_for_phi(area, 0.65, 0.9);
     random_placement(n, (r1, r2), 0.65, r_out, seed).unwrap()
 }

@@ -2,7 +2,7 @@
 //! `cargo run --release -p amorph-packing --example fire_tune -- N DT_MAX CAP N_DELAY F_ALPHA ALPHA0 DT_START [SEED]`.
 use amorph_contact::ContactParams;
 use amorph_fire::FireParams;
-use amorph_packing::{random_placement, relax};
+use amorph_packing::{bidisperse_disk_area, random_placement, relax};
 use std::time::Instant;
 
 fn main() {
@@ -11,7 +11,8 @@ fn main() {
         .map(|s| s.parse().unwrap())
         .collect();
     let n = a[0] as usize;
-    let area: f64 = n.div_ceil(2) as f64 * 0.2025 + (n / 2) as f64 * 0.4225 + 0.4225;
+    // Φ = 0.85 with the central disk counted over π r_out² (the LAMMPS reference)
+    let area = bidisperse_disk_area(n, (0.45, 0.65)) / std::f64::consts::PI + 0.65 * 0.65;
     let r_out = (area / 0.85).sqrt();
     let seed = a.get(7).map_or(1, |&s| s as u64);
     let mut cfg = random_placement(n, (0.45, 0.65), 0.65, r_out, seed).unwrap();

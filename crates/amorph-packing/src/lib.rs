@@ -38,7 +38,7 @@ pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
 pub use relax::{Progress, RelaxReport, relax, relax_with};
 pub use search::{
     BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing, PressureStep, Target,
-    pack, r_out_for_phi, random_placement,
+    bidisperse_disk_area, bidisperse_radius, pack, r_out_for_phi, random_placement,
 };
 
 /// Errors of packing preparation.

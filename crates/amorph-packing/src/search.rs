@@ -1,6 +1,6 @@
 //! Random placement and the search for a target pressure.
 
-use amorph_contact::{Config, ContactParams, ForceField, Observables, observe};
+use amorph_contact::{Annulus, Config, ContactParams, ForceField, Observables, observe};
 use amorph_fire::FireParams;
 use glam::DVec2;
 use rand::{Rng, SeedableRng};
@@ -97,10 +97,9 @@ impl PackParams {
         (self.n as u64).saturating_mul(BYTES_PER_DISK)
     }
 
-    /// The total area of the mobile disks (half small, half large; one more small for odd N).
+    /// The total area of the mobile disks ([`bidisperse_disk_area`]).
     pub fn disk_area(&self) -> f64 {
-        let (r1, r2) = self.radii;
-        std::f64::consts::PI * (self.n.div_ceil(2) as f64 * r1 * r1 + (self.n / 2) as f64 * r2 * r2)
+        bidisperse_disk_area(self.n, self.radii)
     }
 
     /// The wall radius the first placement uses (the target's, or from Φ, or from
@@ -159,7 +158,7 @@ impl PackParams {
                         self.r_in + width_needed
                     ));
                 }
-                let area = std::f64::consts::PI * (r_out * r_out - self.r_in * self.r_in);
+                let area = Annulus::new(self.r_in, r_out)?.area();
                 let phi = self.disk_area() / area;
                 if phi > 1.0 {
                     return bad(format!(
@@ -250,14 +249,27 @@ pub struct Packing {
     pub search: Vec<PressureStep>,
 }
 
+/// The bidisperse size mix of physics.md §3: of N disks, the first ⌈N/2⌉ are small
+/// (radius `radii.0`) and the other ⌊N/2⌋ large (`radii.1`), so an odd N has one more
+/// small disk. The radius of disk `i`.
+pub fn bidisperse_radius(n: usize, radii: (f64, f64), i: usize) -> f64 {
+    if i < n.div_ceil(2) { radii.0 } else { radii.1 }
+}
+
+/// The total area Σ π R_i² of the N disks of the bidisperse mix ([`bidisperse_radius`]).
+pub fn bidisperse_disk_area(n: usize, radii: (f64, f64)) -> f64 {
+    let (r1, r2) = radii;
+    std::f64::consts::PI * (n.div_ceil(2) as f64 * r1 * r1 + (n / 2) as f64 * r2 * r2)
+}
+
 /// Wall radius at which N disks of total area `disk_area` have packing fraction `phi`.
 pub fn r_out_for_phi(disk_area: f64, r_in: f64, phi: f64) -> f64 {
     (disk_area / (std::f64::consts::PI * phi) + r_in * r_in).sqrt()
 }
 
 /// Seeded uniform random placement (physics.md §3): centres uniform in area, within
-/// r_out − R_i of the origin and outside r_in + R_i; half small, half large disks
-/// (one more small for odd N); disks then ordered along a Morton curve.
+/// r_out − R_i of the origin and outside r_in + R_i; the bidisperse mix
+/// ([`bidisperse_radius`]); disks then ordered along a Morton curve.
 pub fn random_placement(
     n: usize,
     radii: (f64, f64),
@@ -278,11 +290,10 @@ pub fn random_placement(
         )));
     }
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let n_small = n.div_ceil(2);
     let mut pos = Vec::with_capacity(n);
     let mut radius = Vec::with_capacity(n);
     for i in 0..n {
-        let r = if i < n_small { r1 } else { r2 };
+        let r = bidisperse_radius(n, radii, i);
         let (a, b) = ((r_in + r).powi(2), (r_out - r).powi(2));
         let rho = rng.random_range(a..b).sqrt();
         let th = rng.random_range(0.0..std::f64::consts::TAU);
