@@ -9,7 +9,8 @@
 
 use std::time::Instant;
 
-use amorph_contact::{Config, ContactParams, ForceField, Kernel};
+use amorph_contact::cross_check::Kernel;
+use amorph_contact::{Config, ContactParams, ForceField};
 use amorph_fire::{FireError, FireParams, Objective, minimize};
 use amorph_packing::{bidisperse_disk_area, random_placement, relax};
 
@@ -28,7 +29,7 @@ pub struct BenchArgs {
     /// Skip the relaxation-from-random measurement.
     #[arg(long)]
     no_relax: bool,
-    /// Disk–disk kernel variant: half (default), paired, coef or radii (the reference).
+    /// Disk–disk kernel variant: half (default) or radii (the reference).
     #[arg(long, default_value = "half")]
     kernel: String,
 }
@@ -36,10 +37,8 @@ pub struct BenchArgs {
 fn kernel_by_name(name: &str) -> anyhow::Result<Kernel> {
     Ok(match name {
         "half" => Kernel::Half,
-        "paired" => Kernel::Paired,
-        "coef" => Kernel::Coef,
         "radii" => Kernel::Radii,
-        _ => anyhow::bail!("unknown kernel {name:?}: use half, paired, coef or radii"),
+        _ => anyhow::bail!("unknown kernel {name:?}: use half or radii"),
     })
 }
 

@@ -1,7 +1,8 @@
 //! Force-kernel benchmarks on a dense lattice-like packing (seeded, no I/O).
 //! Whole relaxations and per-disk-step figures: `cargo xtask bench`.
 
-use amorph_contact::{Config, ContactParams, ForceField, Kernel};
+use amorph_contact::cross_check::Kernel;
+use amorph_contact::{Config, ContactParams, ForceField};
 use glam::DVec2;
 use rand::{Rng, SeedableRng};
 
@@ -64,19 +65,8 @@ fn kernel_radii(bencher: divan::Bencher, n: usize) {
     bench_kernel(bencher, n, Kernel::Radii);
 }
 
-/// Per-entry R_i + R_j and √R_eff from the list build, one entry at a time.
-#[divan::bench(args = [10_000, 80_000])]
-fn kernel_coef(bencher: divan::Bencher, n: usize) {
-    bench_kernel(bencher, n, Kernel::Coef);
-}
-
-/// Per-entry coefficients, two entries at a time (packed √ and ÷).
-#[divan::bench(args = [10_000, 80_000])]
-fn kernel_paired(bencher: divan::Bencher, n: usize) {
-    bench_kernel(bencher, n, Kernel::Paired);
-}
-
-/// Paired over a half list inside each chunk (local pairs once, scattered).
+/// Over a half list inside each chunk (local pairs once, scattered), two entries at a
+/// time (packed √ and ÷).
 #[divan::bench(args = [10_000, 80_000])]
 fn kernel_half(bencher: divan::Bencher, n: usize) {
     bench_kernel(bencher, n, Kernel::Half);

@@ -7,6 +7,7 @@ use wide::f64x2;
 
 use crate::annulus::{touches_central, touches_wall};
 use crate::config::{Config, ContactError};
+use crate::cross_check::Kernel;
 use crate::hertz::hertz_force;
 use crate::neighbour::NeighbourList;
 
@@ -75,41 +76,17 @@ impl ContactParams {
     }
 }
 
-/// Variants of the disk–disk force kernel. They compute the same forces up to rounding;
-/// [`Kernel::Half`], the default, is the fastest.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[non_exhaustive]
-pub enum Kernel {
-    /// Per entry: the neighbour's radius, R_eff = R_i R_j/(R_i + R_j) and √R_eff
-    /// (2 √, 2 ÷ per entry). The reference.
-    Radii,
-    /// Per entry: R_i + R_j and √R_eff precomputed at list build (2 √, 1 ÷).
-    Coef,
-    /// As `Coef`, two neighbour entries at a time in independent lanes, which the
-    /// compiler maps to packed SSE2 √ and ÷ (twice the throughput of scalar ones).
-    Paired,
-    /// Packed like `Paired`, over a half list inside each chunk: a pair with both disks
-    /// in the same chunk is computed once and its force added to both (the chunk owns
-    /// those disks' force slots, so this stays race-free and in a fixed order); pairs
-    /// across chunks are computed from both sides. Each chunk's pairs are one flat
-    /// stream (no per-disk remainder). About half the √ and ÷ of `Paired`.
-    #[default]
-    Half,
-}
-
 /// What a per-disk kernel reads: disk i and its neighbour entries.
 pub(crate) struct DiskInput<'a> {
     xi: DVec2,
     ri: f64,
     nbrs: &'a [u32],
-    coef: &'a [[f64; 2]],
     pos: &'a [DVec2],
     radius: &'a [f64],
 }
 
-// Per-disk kernels. Each returns (F_i, Σ δ F, Σ ℓ F) over the entries of disk i, divided
-// by k_n for `disk_radii` (its caller multiplies), in full units for the others (the list's
-// coefficients carry k_n). Branch-free: a non-touching neighbour gets δ = 0 and adds exactly zero
+// The per-disk reference kernel returns (F_i, Σ δ F, Σ ℓ F) over the entries of disk i,
+// divided by k_n (its caller multiplies). Kernels are branch-free: a non-touching neighbour gets δ = 0 and adds exactly zero
 // (contact/no-contact is unpredictable, a mispredicted branch costs more than the
 // arithmetic). `max(f64::MIN_POSITIVE)` keeps coincident centres finite.
 
@@ -148,64 +125,6 @@ fn entry(xi: DVec2, xj: DVec2, c: [f64; 2]) -> (f64, f64, f64, f64) {
     };
     let g = fm / lg;
     (dx * g, dy * g, fm * delta, l * fm)
-}
-
-/// [`Kernel::Coef`].
-#[inline(always)]
-fn disk_coef(d: &DiskInput<'_>) -> (DVec2, f64, f64) {
-    let (mut fx, mut fy, mut e, mut v) = (0.0, 0.0, 0.0, 0.0);
-    for (&j, &c) in d.nbrs.iter().zip(d.coef) {
-        let (x, y, de, dv) = entry(d.xi, d.pos[j as usize], c);
-        fx += x;
-        fy += y;
-        e += de;
-        v += dv;
-    }
-    (DVec2::new(fx, fy), e, v)
-}
-
-/// [`Kernel::Paired`]: entries 2m and 2m+1 in the lanes of `f64x2`, an odd last entry in
-/// lane 0 by the scalar [`entry`] (the same IEEE operations in the same order, so the
-/// (i, j) and (j, i) entries still give bitwise opposite forces); lanes summed at the end
-/// (a fixed order, so still deterministic).
-#[inline(always)]
-fn disk_paired(d: &DiskInput<'_>) -> (DVec2, f64, f64) {
-    let zero = f64x2::ZERO;
-    let tiny = f64x2::splat(f64::MIN_POSITIVE);
-    let (xix, xiy) = (f64x2::splat(d.xi.x), f64x2::splat(d.xi.y));
-    let (mut fx, mut fy, mut e, mut v) = (zero, zero, zero, zero);
-    let js = d.nbrs.chunks_exact(2);
-    let cs = d.coef.chunks_exact(2);
-    let (jr, cr) = (js.remainder(), cs.remainder());
-    for (j, c) in js.zip(cs) {
-        let (a, b) = (d.pos[j[0] as usize], d.pos[j[1] as usize]);
-        let dx = xix - f64x2::new([a.x, b.x]);
-        let dy = xiy - f64x2::new([a.y, b.y]);
-        let s = f64x2::new([c[0][0], c[1][0]]);
-        let k = f64x2::new([c[0][1], c[1][1]]);
-        let l = (dx * dx + dy * dy).sqrt();
-        let delta = (s - l).fast_max(zero);
-        let fm = k * delta * delta.sqrt();
-        let g = fm / l.fast_max(tiny);
-        fx += dx * g;
-        fy += dy * g;
-        e += fm * delta;
-        v += l * fm;
-    }
-    let (mut fx, mut fy, mut e, v) = (fx.to_array(), fy.to_array(), e.to_array(), v.to_array());
-    let mut v = v;
-    if let (Some(&j), Some(&c)) = (jr.first(), cr.first()) {
-        let (x, y, de, dv) = entry(d.xi, d.pos[j as usize], c);
-        fx[0] += x;
-        fy[0] += y;
-        e[0] += de;
-        v[0] += dv;
-    }
-    (
-        DVec2::new(fx[0] + fx[1], fy[0] + fy[1]),
-        e[0] + e[1],
-        v[0] + v[1],
-    )
 }
 
 /// One flat stream of [`Kernel::Half`], two entries per step, in a fixed order: entry
@@ -345,8 +264,9 @@ impl ForceField {
         self.r_out = r_out;
     }
 
-    /// Choose the disk–disk kernel variant (for benchmarks and cross-checks; all agree to
-    /// rounding, and each is bitwise deterministic for any thread count).
+    /// Choose the disk–disk kernel variant: part of the [cross-check API](crate::cross_check)
+    /// (for benchmarks and cross-checks; all agree to rounding, and each is bitwise
+    /// deterministic for any thread count).
     pub fn set_kernel(&mut self, kernel: Kernel) {
         self.kernel = kernel;
     }
@@ -439,9 +359,6 @@ impl ForceField {
                 let kn = self.params.kn;
                 self.pair_kernel_with(pos, forces, kn, disk_radii)
             }
-            // the list's coefficients carry k_n
-            Kernel::Coef => self.pair_kernel_with(pos, forces, 1.0, disk_coef),
-            Kernel::Paired => self.pair_kernel_with(pos, forces, 1.0, disk_paired),
             Kernel::Half => self.pair_kernel_half(pos, forces),
         }
     }
@@ -507,8 +424,7 @@ impl ForceField {
                     let (fi, e, v) = disk(&DiskInput {
                         xi,
                         ri: radius[i],
-                        nbrs: &lch.nbrs[r.clone()],
-                        coef: &lch.coef[r],
+                        nbrs: &lch.nbrs[r],
                         pos,
                         radius,
                     });

@@ -52,6 +52,11 @@
 //! protocol (amorph-packing, amorph-cycle); friction, tangential forces, polydisperse
 //! walls or periodic boxes.
 
+pub mod cross_check;
+
+/// The 2-vector of positions and forces (glam's), re-exported so a user needs no glam.
+pub use glam::DVec2;
+
 mod annulus;
 mod config;
 mod damped;
@@ -63,9 +68,7 @@ mod observe;
 pub use annulus::{Annulus, touches_central, touches_wall};
 pub use config::{Config, ContactError};
 pub use damped::{DISK_MASS, NormalDamping};
-pub use field::{CHUNK, ContactParams, ForceField, Kernel, Totals, WallReff};
+pub use field::{CHUNK, ContactParams, ForceField, Totals, WallReff};
 pub use hertz::{hertz_energy, hertz_force};
 pub use neighbour::NeighbourList;
-pub use observe::{
-    Observables, RATTLER_CONTACTS, brute_force_contacts, check_finite_forces, is_rattler, observe,
-};
+pub use observe::{Observables, RATTLER_CONTACTS, check_finite_forces, is_rattler, observe};

@@ -1,4 +1,4 @@
-//! Observables of a configuration (physics.md §1) and a brute-force contact search.
+//! Observables of a configuration (physics.md §1).
 
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
@@ -140,20 +140,6 @@ pub fn check_finite_forces(cfg: &Config, forces: &[DVec2]) -> Result<(), Contact
         first,
         why,
     })
-}
-
-/// All overlapping disk–disk pairs (i < j) by an O(N²) search, for tests.
-pub fn brute_force_contacts(pos: &[DVec2], radius: &[f64]) -> Vec<(u32, u32)> {
-    let mut out = Vec::new();
-    for i in 0..pos.len() {
-        for j in i + 1..pos.len() {
-            let s = radius[i] + radius[j];
-            if (pos[i] - pos[j]).length_squared() < s * s {
-                out.push((i as u32, j as u32));
-            }
-        }
-    }
-    out
 }
 
 #[cfg(test)]

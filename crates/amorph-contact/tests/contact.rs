@@ -1,7 +1,8 @@
 //! Contract tests of the contact engine: analytic two-body values, forces = −∇E,
 //! Newton's third law, neighbour list = brute force, thread-count determinism.
 
-use amorph_contact::{Config, ContactParams, ForceField, WallReff, brute_force_contacts, observe};
+use amorph_contact::cross_check::{Kernel, brute_force_contacts};
+use amorph_contact::{Config, ContactParams, ForceField, WallReff, observe};
 use glam::DVec2;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -235,7 +236,6 @@ fn inflation_invalidates_central_candidates() {
 /// same operations for (i, j) and (j, i)), including odd neighbour counts.
 #[test]
 fn kernel_variants_agree() {
-    use amorph_contact::Kernel;
     let cfg = random_config(3000, 9, 3000f64.sqrt() * 0.95);
     let run = |kernel: Kernel, threads: usize| {
         rayon::ThreadPoolBuilder::new()
@@ -261,7 +261,7 @@ fn kernel_variants_agree() {
     );
     assert!(t0.energy > 0.0);
     let fscale = f0.iter().map(|v| v.length()).fold(0.0, f64::max);
-    for kernel in [Kernel::Radii, Kernel::Coef, Kernel::Paired, Kernel::Half] {
+    for kernel in [Kernel::Radii, Kernel::Half] {
         let (t1, f1, _) = run(kernel, 1);
         let (t2, f2, _) = run(kernel, 2);
         assert_eq!(t1.energy.to_bits(), t2.energy.to_bits(), "{kernel:?}");

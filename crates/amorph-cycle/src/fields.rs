@@ -1,8 +1,7 @@
 //! Displacement fields and their angle-averaged radial profiles (physics.md §4).
 
-use amorph_contact::is_rattler;
+use amorph_contact::{DVec2, is_rattler};
 use amorph_continuum::Profile;
-use glam::DVec2;
 
 /// Mask of the disks kept in displacement statistics: `true` unless the disk is a rattler
 /// ([`amorph_contact::is_rattler`]) in any of the given states' contact counts.

@@ -45,6 +45,14 @@ pub use amorph_io as io;
 pub use analysis::{
     CycleAnalysis, LegFit, LegRelaxation, RelaxedState, Row, STABLE_ROW_KEYS, analyse_cycle,
 };
+// the types of this crate's signatures, so a user needs no other crate for them
+pub use amorph_contact::{Config, DVec2, Observables};
+pub use amorph_continuum::{Chirality, FitOptions, FitResult, Geometry, Profile, ThetaBc};
+pub use amorph_dissipation::CycleEnergies;
+pub use amorph_packing::{
+    Dynamics, InertialParams, PackParams, Packing, PackingError, Progress, RelaxReport, Target,
+};
+
 pub use fields::{Fields, polar_profile, rattler_mask};
 pub use run::{
     CycleError, CycleEvent, CycleParams, CycleResults, is_run_directory, run_cycle, stage_tag,

@@ -61,7 +61,7 @@ mod inertial;
 pub use dem::{Dem, DemParams, DemReport, ForceMeasure, Progress, Stop};
 pub use inertial::{InertialParams, MdReport, damped_md};
 
-pub use amorph_contact::{ContactError, ForceField, NormalDamping};
+pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, ForceField, NormalDamping};
 
 /// Errors of the dynamics.
 #[derive(Debug, Clone, thiserror::Error)]

@@ -114,6 +114,11 @@ mod lammps;
 mod profile;
 mod xyz;
 
+// the types of this crate's signatures, so a user needs no other crate for them
+pub use amorph_contact::{Config, ContactParams, DVec2};
+pub use amorph_continuum::Profile;
+pub use amorph_packing::Target;
+
 pub use any::{Format, Loaded, read_any, write_any, write_any_with};
 pub use atomic::{is_stdout, is_temporary_name, write_atomic, write_output};
 pub use cbor::{

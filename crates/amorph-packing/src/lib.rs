@@ -33,7 +33,9 @@ mod dynamics;
 mod relax;
 mod search;
 
+pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, Observables};
 pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
+pub use amorph_fire::{FireError, FireParams, FireReport};
 pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
 pub use relax::{Progress, RelaxReport, relax, relax_with};
 pub use search::{

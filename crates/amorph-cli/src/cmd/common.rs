@@ -298,7 +298,7 @@ pub fn write_with(
     format: Format,
     cfg: &amorph_contact::Config,
     meta: &Metadata,
-    velocities: Option<&[glam::DVec2]>,
+    velocities: Option<&[amorph_contact::DVec2]>,
 ) -> anyhow::Result<()> {
     io::write_any_with(path, format, cfg, meta, velocities)
         .with_context(|| format!("writing {}", path.display()))
