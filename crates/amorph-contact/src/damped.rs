@@ -18,7 +18,8 @@ use serde::{Deserialize, Serialize};
 use wide::f64x2;
 
 use crate::config::ContactError;
-use crate::field::{CHUNK, ForceField, Totals, reduce_partials};
+use crate::field::{ForceField, Totals, reduce_partials};
+use crate::neighbour::CHUNK;
 
 /// Normal damping of the contact law (LAMMPS `gran/hertz/history`'s γ_n).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -1,4 +1,5 @@
-//! The force kernel: Hertz forces, energy, virial and wall forces over a neighbour list.
+//! The force kernels: Hertz forces, energy, virial and wall forces over a neighbour list
+//! (the parameters are in `params.rs`, the list and its chunks in `neighbour.rs`).
 
 use glam::DVec2;
 use rayon::prelude::*;
@@ -9,72 +10,8 @@ use crate::annulus::{touches_central, touches_wall};
 use crate::config::{Config, ContactError};
 use crate::cross_check::Kernel;
 use crate::hertz::hertz_force;
-use crate::neighbour::NeighbourList;
-
-/// Number of consecutive disks per parallel work unit. Fixed (independent of the thread
-/// count), so partial sums, and hence all results, are identical for any thread count.
-pub const CHUNK: usize = 1024;
-
-/// Effective radius of a disk–outer-wall contact.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum WallReff {
-    /// R_eff = R_i, the flat-wall limit (physics.md §1, the default).
-    #[default]
-    Flat,
-    /// LAMMPS `fix wall/gran/region` with a cylinder: R_eff = R_i·2r_out/(2r_out − R_i),
-    /// so that numbers equal LAMMPS's to round-off on the same configuration.
-    Lammps,
-}
-
-/// Parameters of the contact engine.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ContactParams {
-    /// Hertz stiffness k_n (default 2·10^5, the paper's).
-    pub kn: f64,
-    /// Effective radius convention at the outer wall (default [`WallReff::Flat`]).
-    pub wall_reff: WallReff,
-    /// Verlet skin (default 0.3, about a quarter of a mean diameter).
-    pub skin: f64,
-}
-
-impl Default for ContactParams {
-    fn default() -> Self {
-        ContactParams {
-            kn: 2e5,
-            wall_reff: WallReff::Flat,
-            skin: 0.3,
-        }
-    }
-}
-
-impl ContactParams {
-    /// Check that k_n and the skin are positive and finite.
-    pub fn validate(&self) -> Result<(), ContactError> {
-        if !(self.kn > 0.0 && self.kn.is_finite()) {
-            return Err(ContactError::BadParameter(format!(
-                "k_n = {} must be positive",
-                self.kn
-            )));
-        }
-        if !(self.skin > 0.0 && self.skin.is_finite()) {
-            return Err(ContactError::BadParameter(format!(
-                "skin = {} must be positive",
-                self.skin
-            )));
-        }
-        Ok(())
-    }
-
-    /// Effective radius of a disk of radius `r` against the wall of radius `r_out`.
-    #[inline]
-    pub fn wall_reff(&self, r: f64, r_out: f64) -> f64 {
-        match self.wall_reff {
-            WallReff::Flat => r,
-            WallReff::Lammps => r * 2.0 * r_out / (2.0 * r_out - r),
-        }
-    }
-}
+use crate::neighbour::{CHUNK, NeighbourList};
+use crate::params::ContactParams;
 
 /// What a per-disk kernel reads: disk i and its neighbour entries.
 pub(crate) struct DiskInput<'a> {

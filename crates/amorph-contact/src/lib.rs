@@ -38,7 +38,7 @@
 //! - Results are bitwise identical for any rayon thread count: work is split in chunks of
 //!   a fixed number of disks ([`CHUNK`]); a chunk writes only its own disks' forces, in
 //!   a fixed order (pairs inside a chunk once, added to both disks; pairs across chunks
-//!   from both sides, [`Kernel::Half`]), and partial sums are reduced in chunk order.
+//!   from both sides, [`Kernel::Half`](cross_check::Kernel::Half)), and partial sums are reduced in chunk order.
 //! - The neighbour list is rebuilt exactly when some disk has moved more than half the
 //!   skin since the last build (or r_in/r_out changed), so it never misses a contact.
 //!
@@ -64,11 +64,13 @@ mod field;
 mod hertz;
 mod neighbour;
 mod observe;
+mod params;
 
 pub use annulus::{Annulus, touches_central, touches_wall};
 pub use config::{Config, ContactError};
 pub use damped::{DISK_MASS, NormalDamping};
-pub use field::{CHUNK, ContactParams, ForceField, Totals, WallReff};
+pub use field::{ForceField, Totals};
 pub use hertz::{hertz_energy, hertz_force};
-pub use neighbour::NeighbourList;
+pub use neighbour::{CHUNK, NeighbourList};
 pub use observe::{Observables, RATTLER_CONTACTS, check_finite_forces, is_rattler, observe};
+pub use params::{ContactParams, WallReff};

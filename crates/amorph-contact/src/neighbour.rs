@@ -11,7 +11,9 @@ use glam::DVec2;
 use rayon::prelude::*;
 use wide::f64x2;
 
-use crate::field::CHUNK;
+/// Number of consecutive disks per parallel work unit. Fixed (independent of the thread
+/// count), so partial sums, and hence all results, are identical for any thread count.
+pub const CHUNK: usize = 1024;
 
 /// Neighbours of one chunk of [`CHUNK`] consecutive disks, in CSR form.
 #[derive(Clone, Debug, Default)]
@@ -24,7 +26,7 @@ pub(crate) struct ChunkList {
     /// scale, k_n in a force field), so the force kernel needs
     /// neither the neighbour's radius nor the division in R_eff = R_i R_j/(R_i + R_j).
     pub(crate) coef: Vec<[f64; 2]>,
-    /// The flat half-local layout of [`Kernel::Half`](crate::Kernel::Half): pairs
+    /// The flat half-local layout of [`Kernel::Half`](crate::cross_check::Kernel::Half): pairs
     /// (i, j) with both disks in the chunk and j > i, once each, as chunk-relative
     /// indices, with their `[R_i + R_j, √R_eff]`...
     pub(crate) loc_ij: Vec<[u32; 2]>,

@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::annulus::{touches_central, touches_wall};
 use crate::config::{Config, ContactError};
-use crate::field::{ContactParams, ForceField};
+use crate::field::ForceField;
+use crate::params::ContactParams;
 
 /// A mobile disk with fewer contacts than this (disks, wall and central disk counted) is a
 /// rattler: it carries no load and is left out of contact numbers and field statistics.
