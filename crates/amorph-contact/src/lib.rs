@@ -38,7 +38,7 @@
 //! - Results are bitwise identical for any rayon thread count: work is split in chunks of
 //!   a fixed number of disks ([`CHUNK`]); a chunk writes only its own disks' forces, in
 //!   a fixed order (pairs inside a chunk once, added to both disks; pairs across chunks
-//!   from both sides, [`Kernel::Half`]), and partial sums are reduced in chunk order.
+//!   from both sides, [`Kernel::Half`](cross_check::Kernel::Half)), and partial sums are reduced in chunk order.
 //! - The neighbour list is rebuilt exactly when some disk has moved more than half the
 //!   skin since the last build (or r_in/r_out changed), so it never misses a contact.
 //!
@@ -52,16 +52,25 @@
 //! protocol (amorph-packing, amorph-cycle); friction, tangential forces, polydisperse
 //! walls or periodic boxes.
 
+pub mod cross_check;
+
+/// The 2-vector of positions and forces (glam's), re-exported so a user needs no glam.
+pub use glam::DVec2;
+
+mod annulus;
 mod config;
 mod damped;
 mod field;
 mod hertz;
 mod neighbour;
 mod observe;
+mod params;
 
+pub use annulus::{Annulus, touches_central, touches_wall};
 pub use config::{Config, ContactError};
 pub use damped::{DISK_MASS, NormalDamping};
-pub use field::{CHUNK, ContactParams, ForceField, Kernel, Totals, WallReff};
+pub use field::{ForceField, Totals};
 pub use hertz::{hertz_energy, hertz_force};
-pub use neighbour::NeighbourList;
-pub use observe::{Observables, brute_force_contacts, check_finite_forces, observe};
+pub use neighbour::{CHUNK, NeighbourList};
+pub use observe::{Observables, RATTLER_CONTACTS, check_finite_forces, is_rattler, observe};
+pub use params::{ContactParams, WallReff};

@@ -34,13 +34,16 @@ mod order;
 mod relax;
 mod search;
 
+pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, Observables};
 pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
+pub use amorph_fire::{FireError, FireParams, FireReport};
 pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};
 pub use relax::{Progress, RelaxReport, relax, relax_with};
 pub use search::{
     Anneal, AnnealStep, BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing,
-    PressureStep, Route, Target, pack, r_out_for_phi, random_placement,
+    PressureStep, Route, Target, bidisperse_disk_area, bidisperse_radius, pack, r_out_for_phi,
+    random_placement,
 };
 
 /// Errors of packing preparation.
@@ -71,7 +74,7 @@ pub enum PackingError {
     BadParameter(String),
     /// The pressure search could not bracket or reach the target.
     #[error(
-        "pressure search failed after {iterations} relaxations: {reason}; last P = {last_p:.6} at r_out = {last_r_out:.6} (target {target}). Try a larger --pressure-tol or a different seed"
+        "pressure search failed after {iterations} relaxations: {reason}; last P = {last_p:.6} at r_out = {last_r_out:.6} (target {target}); loosen the pressure target's tolerance `rel_tol`, or change `seed`"
     )]
     PressureSearch {
         /// Relaxations performed.
