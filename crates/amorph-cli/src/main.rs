@@ -3,8 +3,9 @@
 //! Subcommands over the library crates: make packings (`pack`), relax them (`relax`),
 //! run damped dynamics (`md`),
 //! evaluate their observables (`eval`), convert between file formats (`convert`),
-//! evaluate continuum solutions (`profile`), fit screening parameters (`fit`) and run
-//! the inflation–deflation cycle (`cycle`). Run `amorph help SUBCOMMAND` for details.
+//! evaluate continuum solutions (`profile`), fit screening parameters (`fit`), run
+//! the inflation–deflation cycle (`cycle`) and studies of many cycles, locally or on Slurm
+//! (`ensemble`). Run `amorph help SUBCOMMAND` for details.
 
 mod cmd;
 
@@ -32,6 +33,8 @@ enum Command {
     Convert(cmd::convert::ConvertArgs),
     /// Run the inflation–deflation cycle and write results.json, profiles and fits.
     Cycle(cmd::cycle::CycleArgs),
+    /// Studies of many cycle runs: plan, run (locally or as a Slurm job array), status, gather.
+    Ensemble(cmd::ensemble::EnsembleArgs),
     /// Evaluate the screened-elasticity solution in the annulus and print it as CSV.
     Profile(cmd::profile::ProfileArgs),
     /// Fit κe, κo, chirality and λ̃ to a measured angle-averaged displacement profile.
@@ -47,6 +50,7 @@ fn main() -> std::process::ExitCode {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Cycle(a) => cmd::cycle::run(a),
+        Command::Ensemble(a) => cmd::ensemble::run(a),
         Command::Profile(a) => cmd::profile::run(a),
         Command::Fit(a) => cmd::fit::run(a),
     };

@@ -4,6 +4,7 @@ pub mod common;
 pub mod convert;
 pub mod cycle;
 pub mod dynamics;
+pub mod ensemble;
 pub mod eval;
 pub mod fit;
 pub mod md;
