@@ -84,6 +84,15 @@ impl Drop for Cluster {
     fn drop(&mut self) {
         let o = self.script("down");
         eprintln!("scripts/slurm-local.sh down:\n{}", text(&o));
+        // the state (config, key, daemons' logs) is kept only where something went wrong
+        if o.status.success() && !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.state);
+        } else {
+            eprintln!(
+                "the cluster's state and logs are in {}",
+                self.state.display()
+            );
+        }
     }
 }
 
