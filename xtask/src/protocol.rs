@@ -311,12 +311,12 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 // (with the same parameters otherwise)
                 let mut want = params.clone();
                 want.inflations = res.params.inflations.clone();
-                if res.params != want
-                    || !args
-                        .inflations
-                        .iter()
-                        .all(|e| res.params.inflations.contains(e))
-                {
+                // (tabulating only, a run with fewer inflations contributes those it has)
+                let missing = !args
+                    .inflations
+                    .iter()
+                    .all(|e| res.params.inflations.contains(e));
+                if res.params != want || (missing && !args.report) {
                     anyhow::bail!(
                         "{} holds a finished run with other parameters (inflations {:?}); move it away to rerun it with these",
                         dir.display(),
