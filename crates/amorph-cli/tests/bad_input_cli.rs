@@ -492,3 +492,64 @@ fn configurations_and_values_that_make_no_sense_are_refused_with_a_reason() {
         "{err}"
     );
 }
+
+// ---------------------------------------------------------------- item 3: checkpoints
+
+// A damaged, swapped or foreign checkpoint is refused by name on resume, and results.json
+// is left as it was (the issue: one flipped bit gave E_f = 32,346 with exit 0, and a resume
+// of a finished run overwrote the correct results.json).
+fn refused(o: &Output, says: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success(),
+        "resume should have been refused: {err}"
+    );
+    assert!(err.contains(says), "expected {says:?} in: {err}");
+}
+
+#[test]
+fn damaged_swapped_and_foreign_checkpoints_are_refused_and_results_kept() {
+    let d = scratch("checkpoint-run");
+    let o = cycle_into(&d, &["--seed", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let results = std::fs::read(d.join("results.json")).unwrap();
+    let ck = d.join("checkpoints");
+    let inflated = ck.join("eps-0.1000-inflated.cbor");
+    let good = std::fs::read(&inflated).unwrap();
+
+    // one flipped bit in the middle of the file (inside a float of the configuration)
+    let mut bad = good.clone();
+    let k = bad.len() / 2;
+    bad[k] ^= 0x10;
+    std::fs::write(&inflated, &bad).unwrap();
+    refused(
+        &cycle_into(&d, &["--seed", "1", "--resume"]),
+        "eps-0.1000-inflated.cbor",
+    );
+    assert_eq!(std::fs::read(d.join("results.json")).unwrap(), results);
+
+    // the final state's checkpoint put in the inflated one's place
+    std::fs::copy(ck.join("eps-0.1000-final.cbor"), &inflated).unwrap();
+    refused(&cycle_into(&d, &["--seed", "1", "--resume"]), "holds stage");
+    assert_eq!(std::fs::read(d.join("results.json")).unwrap(), results);
+
+    // the same stage from a run with another seed
+    let other = scratch("checkpoint-other");
+    assert!(cycle_into(&other, &["--seed", "2"]).status.success());
+    std::fs::copy(
+        other.join("checkpoints/eps-0.1000-inflated.cbor"),
+        &inflated,
+    )
+    .unwrap();
+    refused(
+        &cycle_into(&d, &["--seed", "1", "--resume"]),
+        "eps-0.1000-inflated.cbor",
+    );
+    assert_eq!(std::fs::read(d.join("results.json")).unwrap(), results);
+
+    // with the right file back, the resume reproduces the run's results exactly
+    std::fs::write(&inflated, &good).unwrap();
+    let o = cycle_into(&d, &["--seed", "1", "--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(d.join("results.json")).unwrap(), results);
+}
