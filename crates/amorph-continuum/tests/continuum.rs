@@ -681,3 +681,150 @@ fn a_huge_lambda_is_named() {
         assert!(!msg.contains("H1"), "{msg}");
     }
 }
+
+/// The fit cases of the tests above, each a profile and the options it is fitted with.
+fn recorded_cases() -> Vec<(&'static str, Profile, Geometry, FitOptions)> {
+    let mut out = Vec::new();
+    let g = Geometry {
+        r_in: 0.65,
+        r_out: 40.0,
+        d0: 0.1,
+    };
+    let bc = Bc::both(ThetaBc::Free);
+    let sol = Solution::new(&params(0.07, 0.12, -1, 1.5), &g, bc).unwrap();
+    let opts = FitOptions {
+        bc: BcChoice::Fixed(bc),
+        ..FitOptions::default()
+    };
+    for (name, seed) in [("calibrated-1000", 1000), ("calibrated-1001", 1001)] {
+        let mut rng = Pcg64::seed_from_u64(seed);
+        out.push((name, synth(&sol, &g, 60, 1e-3, &mut rng), g, opts.clone()));
+    }
+    let g = Geometry {
+        r_in: 0.65,
+        r_out: 50.0,
+        d0: 0.1,
+    };
+    let sol = Solution::new(&Params::default(), &g, Bc::default()).unwrap();
+    let mut rng = Pcg64::seed_from_u64(77);
+    let opts = FitOptions {
+        bc: BcChoice::Fixed(Bc::default()),
+        ..FitOptions::default()
+    };
+    out.push(("elastic-77", synth(&sol, &g, 50, 1e-3, &mut rng), g, opts));
+    let g = Geometry {
+        r_in: 0.65,
+        r_out: 30.0,
+        d0: 0.16,
+    };
+    for (name, bc) in [
+        ("all-bc-dirichlet", Bc::both(ThetaBc::Dirichlet)),
+        ("all-bc-free", Bc::both(ThetaBc::Free)),
+    ] {
+        let sol = Solution::new(&params(0.05, 0.15, 1, 1.0), &g, bc).unwrap();
+        let mut rng = Pcg64::seed_from_u64(5);
+        let prof = synth(&sol, &g, 40, 3e-4, &mut rng);
+        out.push((name, prof, g, FitOptions::default()));
+    }
+    out
+}
+
+/// The fit gives what it gave when these values were recorded (before the fit's 3×3
+/// linear algebra moved to faer): κe, κo, λ̃, their uncertainties and χ² to 1e-9 relative,
+/// the decision recorded in ARCHITECTURE.md. Run with `--nocapture` to print the values.
+#[test]
+fn fit_matches_recorded_values() {
+    // name, [κe, κo, λ̃, σ(κe), σ(κo), σ(λ̃), χ²]; NAN stands for an unconstrained parameter
+    let recorded: [(&str, [f64; 7]); 5] = [
+        (
+            "calibrated-1000",
+            [
+                0.06954284303985067,
+                0.12123899416616891,
+                1.692449995439897,
+                0.0007187635670765486,
+                0.0015437028499123622,
+                0.16098432145582536,
+                103.43558798399204,
+            ],
+        ),
+        (
+            "calibrated-1001",
+            [
+                0.07093478278699143,
+                0.1205531799309571,
+                1.4632828945452674,
+                0.000714048241462824,
+                0.001511342287516976,
+                0.14477733081143973,
+                118.44390815675754,
+            ],
+        ),
+        (
+            "elastic-77",
+            [
+                0.07902038774460109,
+                0.022408916682601098,
+                20.0,
+                0.03468594963889018,
+                0.014583130315702538,
+                35.52245728592457,
+                94.37567572648865,
+            ],
+        ),
+        (
+            "all-bc-dirichlet",
+            [
+                0.04612116923482857,
+                0.15243431862366297,
+                1.2517020473998717,
+                0.006747148697633712,
+                0.002381347937273795,
+                0.1955507661532549,
+                53.43779843652984,
+            ],
+        ),
+        (
+            "all-bc-free",
+            [
+                0.05005613807823461,
+                0.15191490312908906,
+                1.1170926592621573,
+                0.0008640149450935458,
+                0.0012754291232060188,
+                0.05801947445882816,
+                53.635119375603445,
+            ],
+        ),
+    ];
+    let mut results = Vec::new();
+    for (name, prof, g, opts) in recorded_cases() {
+        let f = fit(&prof, &g, &opts).unwrap();
+        let got = [
+            f.kappa_e,
+            f.kappa_o,
+            f.lambda,
+            f.kappa_e_err.unwrap_or(f64::NAN),
+            f.kappa_o_err.unwrap_or(f64::NAN),
+            f.lambda_err.unwrap_or(f64::NAN),
+            f.chi2,
+        ];
+        println!("(\"{name}\", {got:?}),");
+        println!("{name} full: {f:?}");
+        results.push((name, got));
+    }
+    assert_eq!(results.len(), recorded.len());
+    for (name, got) in results {
+        let Some((_, want)) = recorded.iter().find(|(n, _)| *n == name) else {
+            panic!("{name}: no recorded values");
+        };
+        for (k, (a, b)) in got.iter().zip(want).enumerate() {
+            let ok = if b.is_nan() {
+                a.is_nan()
+            } else {
+                (a - b).abs() <= 1e-9 * b.abs()
+            };
+            assert!(ok, "{name}, value {k}: {a} vs recorded {b}");
+        }
+    }
+}
