@@ -478,6 +478,12 @@ fn bad_files_are_named() {
     let p = pack_phi(&d, &[]);
     let err = fails(&["convert", s(&p), s(&d.join("x.txt"))]);
     assert!(err.contains("--to"), "{err}");
+    // a wall radius that cuts through the disks: the library names r_out, the CLI its flag
+    let err = fails(&["eval", s(&p), "--r-out", "1.0"]);
+    assert!(
+        err.contains("r_out = 1") && err.contains("--r-out"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -84,9 +84,12 @@ pub fn read_any(path: &Path, r_out: Option<f64>) -> Result<Loaded, IoError> {
                     path: path.to_path_buf(),
                     error,
                 })?;
-                check_config(&config, &DiskNames::Index).map_err(|what| IoError::Implausible {
-                    path: path.to_path_buf(),
-                    what: format!("with --r-out {r}: {what}"),
+                check_config(&config, &DiskNames::Index).map_err(|what| {
+                    IoError::ImplausibleROut {
+                        path: path.to_path_buf(),
+                        r_out: r,
+                        what,
+                    }
                 })?;
             }
             Ok(Loaded {

@@ -105,7 +105,7 @@ pub enum IoError {
     },
     /// A LAMMPS data file was read without a wall radius.
     #[error(
-        "{}: the outer wall radius is not part of a LAMMPS data file; pass it with --r-out R",
+        "{}: the wall radius r_out is not in this file (a LAMMPS data file does not hold it, and this one has no `r_out = …` note in its title line); pass it to the reader",
         path.display()
     )]
     MissingROut {
@@ -114,7 +114,7 @@ pub enum IoError {
     },
     /// A CBOR file whose checksum does not match its contents: damaged after writing.
     #[error(
-        "{} is damaged: {detail}; its contents are not what amorph wrote. Delete it and make it again (rerun the command that wrote it; for a run's checkpoint, `amorph cycle --resume` redoes the deleted stage)",
+        "{} is damaged: {detail}; its contents are not what amorph wrote. Delete it and make it again (rerun what wrote it; for a run's checkpoint, resuming the run recomputes the deleted stage)",
         path.display()
     )]
     Damaged {
@@ -130,6 +130,20 @@ pub enum IoError {
         /// The file.
         path: PathBuf,
         /// What is wrong, naming the disk (LAMMPS: its atom id).
+        what: String,
+    },
+    /// The configuration in a file makes no physical sense with the wall radius the
+    /// caller gave the reader in place of the stored one (e.g. the wall cuts through disks).
+    #[error(
+        "{}: with the wall radius r_out = {r_out} given to the reader: {what}; not a configuration amorph can use",
+        path.display()
+    )]
+    ImplausibleROut {
+        /// The file.
+        path: PathBuf,
+        /// The wall radius given to the reader.
+        r_out: f64,
+        /// What is wrong, naming the disk.
         what: String,
     },
     /// A CSV table (profile, fitted curves) that cannot be read.
@@ -156,7 +170,7 @@ pub enum IoError {
     },
     /// Binary output (CBOR) to standard output on a terminal.
     #[error(
-        "refusing to write binary CBOR to a terminal: redirect standard output (`> FILE`, `| CMD`), give a file name, or choose a text format (--to lammps or --to xyz)"
+        "refusing to write binary CBOR to a terminal: redirect standard output (`> FILE`, `| CMD`), give a file name, or write a text format (LAMMPS data or extended XYZ)"
     )]
     BinaryToTerminal,
     /// An extra column of an extended XYZ file is unusable.

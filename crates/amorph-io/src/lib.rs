@@ -74,7 +74,7 @@
 //! masses by definition.
 //!
 //! **Wall radius.** r_out is not part of the LAMMPS format (the wall is a `fix
-//! wall/gran/region` in the input script). Readers take it from the caller (`--r-out`);
+//! wall/gran/region` in the input script). Readers take it from the caller (the `r_out` argument);
 //! failing that, from an `r_out = …` note in the title line, which [`format_lammps_data`]
 //! writes so that amorph → LAMMPS → amorph is lossless; failing that, an error.
 //!

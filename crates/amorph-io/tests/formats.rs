@@ -559,12 +559,21 @@ fn implausible_cbor_configurations_are_refused() {
     let e = io::decode_config(&bytes, Path::new("x.cbor")).unwrap_err();
     assert!(matches!(e, IoError::Implausible { .. }), "{e}");
     assert!(e.to_string().contains("disk 0 (0-based)"), "{e}");
-    // and --r-out shrinking the wall onto the disks is refused the same way
+    // and an r_out given to the reader that shrinks the wall onto the disks is refused too,
+    // in the library's terms (the CLI adds its flag)
     let d = scratch("cbor_r_out");
     let p = d.join("c.cbor");
     io::write_config(&p, &ConfigFile::new(small_config(), Metadata::new())).unwrap();
     let e = io::read_any(&p, Some(2.5)).unwrap_err();
-    assert!(e.to_string().contains("--r-out 2.5"), "{e}");
+    assert!(
+        matches!(e, IoError::ImplausibleROut { r_out: 2.5, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("r_out = 2.5"), "{e}");
+    assert!(
+        !e.to_string().contains("--"),
+        "a library error names no flag: {e}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------

@@ -523,7 +523,12 @@ fn bad_corpus_missing_r_out() {
     let p = bad("missing_r_out.data");
     let e = io::read_any(&p, None).unwrap_err();
     assert!(matches!(e, IoError::MissingROut { .. }), "{e}");
-    assert!(e.to_string().contains("--r-out"), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("r_out") && msg.contains("pass it to the reader"),
+        "{msg}"
+    );
+    assert!(!msg.contains("--"), "a library error names no flag: {msg}");
     // given r_out, the same file is fine
     let l = io::read_any(&p, Some(3.0)).unwrap();
     assert_eq!(l.config.n(), 1);
@@ -726,4 +731,22 @@ fn concurrent_reader_never_sees_a_partial_file() {
     let reads = reader.join().unwrap();
     assert!(reads > 0);
     assert_eq!(dir_entries(&d), vec!["big.bin"]);
+}
+
+/// Library errors say what is wrong in the library's terms and name no command-line flag
+/// (the binary adds its flags when it prints them): every file of the bad corpus.
+#[test]
+fn bad_corpus_messages_name_no_flag() {
+    let mut entries: Vec<_> = std::fs::read_dir(data_dir().join("bad"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    entries.sort();
+    assert!(entries.len() >= 10);
+    for p in entries {
+        if let Err(e) = io::read_any(&p, None) {
+            let msg = e.to_string();
+            assert!(!msg.contains("--"), "{}: {msg}", p.display());
+        }
+    }
 }

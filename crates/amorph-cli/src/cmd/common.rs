@@ -107,10 +107,11 @@ pub fn at_least_one(s: &str) -> Result<usize, String> {
     }
 }
 
-/// Read a configuration (amorph CBOR or LAMMPS data, detected by content).
+/// Read a configuration (amorph CBOR or LAMMPS data, detected by content); `r_out` is
+/// `--r-out`.
 pub fn load(path: &Path, r_out: Option<f64>) -> anyhow::Result<Loaded> {
-    // IoError messages already name the file
-    Ok(io::read_any(path, r_out)?)
+    // IoError messages already name the file; the flag advice is added here
+    io::read_any(path, r_out).map_err(|e| anyhow::anyhow!("{e}{}", io_advice(&e)))
 }
 
 /// Contact parameters: those stored in the file's metadata (if any), else the defaults;
@@ -173,11 +174,25 @@ pub fn relax_advice(e: &amorph_packing::PackingError) -> &'static str {
     }
 }
 
+/// Advice appended to a file-format error's message, in terms of the CLI's flags
+/// (amorph-io says what is wrong in its own terms: the reader's `r_out`, a text format).
+pub fn io_advice(e: &io::IoError) -> &'static str {
+    use io::IoError as E;
+    match e {
+        E::MissingROut { .. } => " (with the CLI: give it with --r-out R)",
+        E::ImplausibleROut { .. } => " (with the CLI: r_out is the value of --r-out)",
+        E::BinaryToTerminal => " (with the CLI: --to lammps or --to xyz)",
+        E::Damaged { .. } => " (with the CLI: resume a run with `amorph cycle --resume`)",
+        _ => "",
+    }
+}
+
 /// Advice appended to a failed cycle's message, in terms of `amorph cycle`'s flags.
 pub fn cycle_advice(e: &amorph_cycle::CycleError) -> &'static str {
     use amorph_cycle::CycleError as E;
     match e {
         E::Packing { error, .. } => relax_advice(error),
+        E::Io(error) => io_advice(error),
         E::Directory(_) | E::ParamsMismatch { .. } => {
             " (with the CLI: --out chooses the run directory, --resume continues the run in it)"
         }
@@ -301,6 +316,7 @@ pub fn write_with(
     velocities: Option<&[amorph_contact::DVec2]>,
 ) -> anyhow::Result<()> {
     io::write_any_with(path, format, cfg, meta, velocities)
+        .map_err(|e| anyhow::anyhow!("{e}{}", io_advice(&e)))
         .with_context(|| format!("writing {}", path.display()))
 }
 
