@@ -7,6 +7,8 @@ use crate::ContinuumError;
 use crate::model::Params;
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
+use faer::Mat;
+use faer::linalg::solvers::Solve;
 
 struct NmProblem<'a, 'b> {
     obj: &'a Objective<'b>,
@@ -129,23 +131,12 @@ pub(super) fn polish(
     (p, chi2)
 }
 
+/// Solve the 3×3 system `a x = b` (LU with full pivoting, faer); `None` when the matrix is
+/// singular or the solution is not finite.
 fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |m: [[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let d = det(a);
-    if !(d.is_finite() && d != 0.0) {
-        return None;
-    }
-    let mut x = [0.0; 3];
-    for k in 0..3 {
-        let mut m = a;
-        for i in 0..3 {
-            m[i][k] = b[i];
-        }
-        x[k] = det(m) / d;
-    }
+    let m = Mat::from_fn(3, 3, |i, j| a[i][j]);
+    let rhs = Mat::from_fn(3, 1, |i, _| b[i]);
+    let x = m.full_piv_lu().solve(&rhs);
+    let x = [x[(0, 0)], x[(1, 0)], x[(2, 0)]];
     x.iter().all(|v| v.is_finite()).then_some(x)
 }

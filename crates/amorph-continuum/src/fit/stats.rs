@@ -1,43 +1,18 @@
 //! Statistics: parameter uncertainties from the normal matrix JᵀJ, and the χ²(3) survival
 //! function of the elastic-vs-screened likelihood-ratio test.
 
-/// Symmetric 3×3 eigen-decomposition by Jacobi rotations: (eigenvalues, eigenvectors as columns).
-fn sym_eigen3(a: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
-    let mut a = a;
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    for _ in 0..50 {
-        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
-        let diag = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
-        if off <= 1e-30 * diag || off == 0.0 {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if a[p][q] == 0.0 {
-                continue;
-            }
-            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            for k in 0..3 {
-                let (akp, akq) = (a[k][p], a[k][q]);
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
-            }
-            for k in 0..3 {
-                let (apk, aqk) = (a[p][k], a[q][k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
-            for k in 0..3 {
-                let (vkp, vkq) = (v[k][p], v[k][q]);
-                v[k][p] = c * vkp - s * vkq;
-                v[k][q] = s * vkp + c * vkq;
-            }
-        }
-    }
-    ([a[0][0], a[1][1], a[2][2]], v)
+use faer::{Mat, Side};
+
+/// Symmetric 3×3 eigen-decomposition (faer): (eigenvalues, eigenvectors as columns);
+/// `None` if it fails (a non-finite matrix).
+fn sym_eigen3(a: [[f64; 3]; 3]) -> Option<([f64; 3], [[f64; 3]; 3])> {
+    let m = Mat::from_fn(3, 3, |i, j| a[i][j]);
+    let evd = m.self_adjoint_eigen(Side::Lower).ok()?;
+    let (s, u) = (evd.S().column_vector(), evd.U());
+    Some((
+        std::array::from_fn(|k| s[k]),
+        std::array::from_fn(|i| std::array::from_fn(|k| u[(i, k)])),
+    ))
 }
 
 /// 1σ uncertainties from JᵀJ; `None` for directions the data do not constrain.
@@ -50,7 +25,9 @@ pub(super) fn uncertainties(jac: &[[f64; 3]]) -> [Option<f64>; 3] {
             }
         }
     }
-    let (ev, v) = sym_eigen3(f);
+    let Some((ev, v)) = sym_eigen3(f) else {
+        return [None; 3];
+    };
     let emax = ev.iter().cloned().fold(0.0, f64::max);
     let null = |k: usize| !(ev[k] > 1e-12 * emax && ev[k] > 0.0);
     std::array::from_fn(|j| {
@@ -103,11 +80,11 @@ mod tests {
         assert_eq!(chi2_sf3(0.0), 1.0);
     }
 
-    /// Jacobi eigen-decomposition reconstructs the matrix.
+    /// The eigen-decomposition reconstructs the matrix.
     #[test]
-    fn jacobi_reconstructs() {
+    fn sym_eigen3_reconstructs() {
         let a = [[4.0, 1.0, 0.5], [1.0, 3.0, -0.2], [0.5, -0.2, 1e-3]];
-        let (e, v) = sym_eigen3(a);
+        let (e, v) = sym_eigen3(a).unwrap();
         for i in 0..3 {
             for j in 0..3 {
                 let s: f64 = (0..3).map(|k| v[i][k] * e[k] * v[j][k]).sum();
