@@ -448,72 +448,41 @@ pub fn pack(
             progress,
         )?;
     }
-    let mut ff = ForceField::new(&cfg, params.contact)?;
     let mut search = Vec::new();
-    if let Target::Pressure { p, rel_tol } = params.target {
-        pressure_search(
-            &mut cfg,
-            &mut ff,
-            params,
-            p,
-            rel_tol,
-            &mut relaxations,
-            &mut search,
-            progress,
-        )?;
-    }
+    meet_pressure(&mut cfg, params, &mut relaxations, &mut search, progress)?;
     let mut anneal = Vec::new();
     if let Some(a) = params.anneal {
         let r_in = cfg.r_in;
         for c in 1..=a.cycles {
             let e_before = observe(&cfg, params.contact)?.0.energy;
-            cfg.r_in = r_in * (1.0 + a.inflation);
-            let stage = format!("anneal {c} inflated");
-            let (rep, _) = relax_dynamics(
+            let inflated = relax_at(
                 &mut cfg,
-                params.contact,
-                &params.fire,
-                &params.dynamics,
-                &stage,
+                params,
+                r_in * (1.0 + a.inflation),
+                &format!("anneal {c} inflated"),
+                &mut relaxations,
                 progress,
             )?;
-            relaxations.push(rep);
-            let e_inflated = observe(&cfg, params.contact)?.0.energy;
-            cfg.r_in = r_in;
-            let stage = format!("anneal {c} deflated");
-            let (rep, _) = relax_dynamics(
+            let after = relax_at(
                 &mut cfg,
-                params.contact,
-                &params.fire,
-                &params.dynamics,
-                &stage,
+                params,
+                r_in,
+                &format!("anneal {c} deflated"),
+                &mut relaxations,
                 progress,
             )?;
-            relaxations.push(rep);
-            let obs = observe(&cfg, params.contact)?.0;
             anneal.push(AnnealStep {
                 e_before,
-                e_inflated,
-                e_after: obs.energy,
-                p_after: obs.pressure,
+                e_inflated: inflated.energy,
+                e_after: after.energy,
+                p_after: after.pressure,
             });
         }
-        if let Target::Pressure { p, rel_tol } = params.target {
-            // the annealed packing has moved off the target: meet it again
-            let mut ff = ForceField::new(&cfg, params.contact)?;
-            let mut again = Vec::new();
-            pressure_search(
-                &mut cfg,
-                &mut ff,
-                params,
-                p,
-                rel_tol,
-                &mut relaxations,
-                &mut again,
-                progress,
-            )?;
-            search.extend(again);
-        }
+        // the annealed packing has moved off the target: meet it again (a search of its
+        // own: its secant must not use the points of the first one)
+        let mut again = Vec::new();
+        meet_pressure(&mut cfg, params, &mut relaxations, &mut again, progress)?;
+        search.extend(again);
     }
     let (observables, _) = observe(&cfg, params.contact)?;
     Ok(Packing {
@@ -524,6 +493,53 @@ pub fn pack(
         compression,
         anneal,
     })
+}
+
+/// For a pressure target, the pressure search from `cfg` (nothing otherwise).
+fn meet_pressure(
+    cfg: &mut Config,
+    params: &PackParams,
+    relaxations: &mut Vec<RelaxReport>,
+    search: &mut Vec<PressureStep>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(), PackingError> {
+    if let Target::Pressure { p, rel_tol } = params.target {
+        let mut ff = ForceField::new(cfg, params.contact)?;
+        pressure_search(
+            cfg,
+            &mut ff,
+            params,
+            p,
+            rel_tol,
+            relaxations,
+            search,
+            progress,
+        )?;
+    }
+    Ok(())
+}
+
+/// Set the central disk's radius, relax with the preparation's dynamics, record the
+/// relaxation; the relaxed state's observables.
+fn relax_at(
+    cfg: &mut Config,
+    params: &PackParams,
+    r_in: f64,
+    stage: &str,
+    relaxations: &mut Vec<RelaxReport>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Observables, PackingError> {
+    cfg.r_in = r_in;
+    let (rep, _) = relax_dynamics(
+        cfg,
+        params.contact,
+        &params.fire,
+        &params.dynamics,
+        stage,
+        progress,
+    )?;
+    relaxations.push(rep);
+    Ok(observe(cfg, params.contact)?.0)
 }
 
 /// The stepwise compression of [`Route::Compress`]: move the wall inward by `step`,
@@ -559,23 +575,22 @@ fn compress(
         }
         k += 1;
         cfg.r_out = next;
-        let stage = format!("compress {k}");
-        let (rep, _) = relax_dynamics(
+        let r_in = cfg.r_in;
+        let pressure = relax_at(
             cfg,
-            params.contact,
-            &params.fire,
-            &params.dynamics,
-            &stage,
+            params,
+            r_in,
+            &format!("compress {k}"),
+            relaxations,
             progress,
-        )?;
-        let pressure = virial_pressure(cfg, params.contact)?;
+        )?
+        .pressure;
         steps.push(PressureStep {
             r_out: cfg.r_out,
             phi: cfg.phi(),
             pressure,
-            fire_steps: rep.steps(),
+            fire_steps: relaxations.last().map_or(0, RelaxReport::steps),
         });
-        relaxations.push(rep);
         if next <= end || pressure > target_p {
             return Ok(());
         }
