@@ -5,14 +5,18 @@
 //! - `cargo xtask dissipation`: ⟨ΔE/I⟩ vs ⟨κo⟩ (Fig. 5).
 //! - `cargo xtask lammps`: our engine against LAMMPS on one configuration (needs `lmp`).
 //! - `cargo xtask protocol`: the protocol study (FIRE against damped dynamics, over seeds).
+//! - `cargo xtask aging`: many cycles at one ε over seeds (ΔE per cycle).
+//! - `cargo xtask pc-sweep`: the transition at P_c over seeds (an `amorph ensemble`).
 //! - `cargo xtask bench`: per-disk-step cost and relaxation-from-random timings.
 //!
 //! The workspace root is found from `CARGO_MANIFEST_DIR`; outputs go under `target/`.
 
+mod aging;
 mod bench;
 mod lammps;
 mod paper;
 mod paper_cycle;
+mod pc_sweep;
 mod plot;
 mod protocol;
 
@@ -42,6 +46,10 @@ enum Task {
     Dissipation(paper_cycle::PaperArgs),
     /// What the relaxation protocol (FIRE, damped dynamics) does to the cycle, over seeds.
     Protocol(protocol::ProtocolArgs),
+    /// Many cycles at one ε over seeds: ΔE per cycle against the cycle number.
+    Aging(aging::AgingArgs),
+    /// ΔE/E_b, ΔP/P_b, κe, κo against the preparation pressure over seeds; P_c.
+    PcSweep(pc_sweep::PcSweepArgs),
 }
 
 /// The workspace root.
@@ -60,5 +68,7 @@ fn main() -> anyhow::Result<()> {
         Task::Elastic(a) => paper_cycle::elastic(&a),
         Task::Dissipation(a) => paper_cycle::dissipation(&a),
         Task::Protocol(a) => protocol::run(&a),
+        Task::Aging(a) => aging::run(&a),
+        Task::PcSweep(a) => pc_sweep::run(&a),
     }
 }

@@ -227,7 +227,7 @@ fn fraction_rearranged(dir: &Path, eps: f64, r1: f64) -> anyhow::Result<f64> {
     Ok(moved as f64 / b.n() as f64)
 }
 
-fn mean_se(v: &[f64]) -> (f64, f64, usize) {
+pub(crate) fn mean_se(v: &[f64]) -> (f64, f64, usize) {
     let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     let n = v.len();
     if n == 0 {

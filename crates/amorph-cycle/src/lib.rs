@@ -55,6 +55,6 @@ pub use amorph_packing::{
 
 pub use fields::{Fields, polar_profile, rattler_mask};
 pub use run::{
-    CycleError, CycleEvent, CycleParams, CycleResults, is_run_directory, run_cycle, stage_tag,
-    validate,
+    CycleError, CycleEvent, CycleParams, CycleRecord, CycleResults, MAX_CYCLES, REARRANGED_RADII,
+    is_run_directory, rearranged_fraction, run_cycle, stage_tag, validate,
 };

@@ -36,7 +36,19 @@ pub struct CycleParams {
     /// If set, every radius change of the cycle is first followed by this fixed-time,
     /// viscously damped stage, then relaxed by `dynamics`. Default: none.
     pub inertial: Option<InertialParams>,
+    /// Inflation–deflation cycles per inflation (default 1, the paper's one cycle). Cycle
+    /// c starts from the final state of cycle c − 1; every cycle is recorded in
+    /// [`CycleResults::per_cycle`].
+    #[serde(skip_serializing_if = "is_one")]
+    pub cycles: usize,
 }
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
+}
+
+/// Most cycles a run may ask for (each is two relaxations; more is a typo).
+pub const MAX_CYCLES: usize = 10_000;
 
 impl Default for CycleParams {
     fn default() -> Self {
@@ -48,6 +60,7 @@ impl Default for CycleParams {
             fit: FitOptions::default(),
             dynamics: Dynamics::Fire,
             inertial: None,
+            cycles: 1,
         }
     }
 }
@@ -122,8 +135,55 @@ pub struct CycleResults {
     pub prepared: Observables,
     /// The container area A = π(r_out² − r_in²) of the prepared packing.
     pub area: f64,
-    /// One row per inflation.
+    /// One row per inflation: the first cycle, relative to the prepared packing.
     pub rows: Vec<Row>,
+    /// With `cycles` > 1: every cycle of every inflation, in order (inflation, then
+    /// cycle), each relative to the state it started from. Empty for one cycle.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub per_cycle: Vec<CycleRecord>,
+}
+
+/// One cycle of a run with several (`cycles` > 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CycleRecord {
+    /// ε.
+    pub inflation: f64,
+    /// Cycle number, from 1.
+    pub cycle: usize,
+    /// Energy at the start of this cycle (E_b for cycle 1, else the previous E_f).
+    pub e_start: f64,
+    /// Pressure at the start of this cycle.
+    pub p_start: f64,
+    /// Energy dissipated by this cycle as a percentage of the prepared packing's E_b:
+    /// 100 (E_start − E_f) / E_b, so the per-cycle values add up to the cumulative one.
+    pub delta_e_percent_of_e_b: f64,
+    /// 100 (E_b − E_f) / E_b after this cycle, relative to the prepared packing.
+    pub cumulative_delta_e_percent: f64,
+    /// Fraction of the disks that moved by more than 0.1 R1 over this cycle.
+    pub rearranged_fraction: f64,
+    /// The full analysis of this cycle with its start as the reference state (so its
+    /// `e_b`, `p_b` are this cycle's start, and its fields are measured from it).
+    pub row: Row,
+}
+
+/// A disk has rearranged over a cycle when it moved by more than this many small radii.
+pub const REARRANGED_RADII: f64 = 0.1;
+
+/// Fraction of the disks that moved by more than [`REARRANGED_RADII`] R1 between `a` and
+/// `b` (same disks, same order); R1 is the smaller disk radius.
+pub fn rearranged_fraction(a: &Config, b: &Config) -> f64 {
+    let r1 = a.radius.iter().copied().fold(f64::INFINITY, f64::min);
+    let n = a.pos.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let moved = a
+        .pos
+        .iter()
+        .zip(&b.pos)
+        .filter(|(p, q)| (**p - **q).length() > REARRANGED_RADII * r1)
+        .count();
+    moved as f64 / n as f64
 }
 
 const CHECKPOINT_KIND: &str = "amorph-checkpoint";
@@ -170,10 +230,15 @@ impl Ctx<'_, '_> {
                 c.stage
             )));
         }
+        // and a stage's result does not depend on how many cycles follow it, so a run
+        // resumed with more cycles extends the one it finds
         let same = if stage == "prepared" {
             c.params.pack == self.params.pack
         } else {
-            c.params == *self.params
+            CycleParams {
+                cycles: self.params.cycles,
+                ..c.params.clone()
+            } == *self.params
         };
         if !same {
             return Err(CycleError::ParamsMismatch { path });
@@ -364,6 +429,12 @@ pub fn validate(params: &CycleParams) -> Result<(), CycleError> {
     if params.substeps == 0 {
         return bad("substeps must be at least 1".into());
     }
+    if params.cycles == 0 || params.cycles > MAX_CYCLES {
+        return bad(format!(
+            "cycles = {} must be between 1 and {MAX_CYCLES} (each cycle is an inflation and a deflation of the same ε, the next starting where the last ended)",
+            params.cycles
+        ));
+    }
     if !(params.bin_width > 0.0 && params.bin_width.is_finite()) {
         return bad(format!("bin width {} must be positive", params.bin_width));
     }
@@ -479,69 +550,103 @@ pub fn run_cycle(
     check_bin_width(params.bin_width, r_in, r_out)?;
 
     let mut rows = Vec::new();
+    let mut per_cycle = Vec::new();
     for &eps in &params.inflations {
-        let tag = stage_tag(eps);
-        // 3: inflate (K sub-steps), relax
-        let up: Vec<f64> = (1..=k)
-            .map(|j| r_in * (1.0 + eps * j as f64 / k as f64))
-            .collect();
-        let down: Vec<f64> = (0..k)
-            .rev()
-            .map(|j| r_in * (1.0 + eps * j as f64 / k as f64))
-            .collect();
-        let mut x_1 = x_b.clone();
-        let (rep1, w_in) = ctx.relax_stage(&format!("{tag}-inflated"), &mut x_1, &up)?;
-        let (obs_1, counts_1) = observe(&x_1, params.pack.contact)?;
-        // 4: deflate, relax
-        let mut x_f = x_1.clone();
-        let (rep2, w_out) = ctx.relax_stage(&format!("{tag}-final"), &mut x_f, &down)?;
-        let (obs_f, counts_f) = observe(&x_f, params.pack.contact)?;
-        let analysis = analyse_cycle(
-            eps,
-            [
-                RelaxedState {
-                    config: &x_b,
-                    observables: &obs_b,
-                    counts: &counts_b,
-                },
-                RelaxedState {
-                    config: &x_1,
-                    observables: &obs_1,
-                    counts: &counts_1,
-                },
-                RelaxedState {
-                    config: &x_f,
-                    observables: &obs_f,
-                    counts: &counts_f,
-                },
-            ],
-            [
-                LegRelaxation {
-                    reports: &rep1,
-                    work: w_in,
-                },
-                LegRelaxation {
-                    reports: &rep2,
-                    work: w_out,
-                },
-            ],
-            params.bin_width,
-            &params.fit,
-        )?;
-        let profiles = dir.join("profiles");
-        io::write_profile_csv(
-            &profiles.join(format!("{tag}-inflation.csv")),
-            &analysis.inflation_profile,
-        )?;
-        io::write_profile_csv(
-            &profiles.join(format!("{tag}-deflation.csv")),
-            &analysis.deflation_profile,
-        )?;
-        io::write_fit_curves_csv(
-            &profiles.join(format!("{tag}-fit.csv")),
-            &analysis.fit_curves,
-        )?;
-        rows.push(analysis.row);
+        let eps_tag = stage_tag(eps);
+        // cycle c starts where cycle c − 1 ended; the first cycle keeps the stage and
+        // file names of a one-cycle run, so a one-cycle run's files are unchanged
+        let mut x_start = x_b.clone();
+        let (mut obs_start, mut counts_start) = (obs_b.clone(), counts_b.clone());
+        for c in 1..=params.cycles {
+            let tag = if c == 1 {
+                eps_tag.clone()
+            } else {
+                format!("{eps_tag}-cycle{c}")
+            };
+            // 3: inflate (K sub-steps), relax
+            let up: Vec<f64> = (1..=k)
+                .map(|j| r_in * (1.0 + eps * j as f64 / k as f64))
+                .collect();
+            let down: Vec<f64> = (0..k)
+                .rev()
+                .map(|j| r_in * (1.0 + eps * j as f64 / k as f64))
+                .collect();
+            let mut x_1 = x_start.clone();
+            let (rep1, w_in) = ctx.relax_stage(&format!("{tag}-inflated"), &mut x_1, &up)?;
+            let (obs_1, counts_1) = observe(&x_1, params.pack.contact)?;
+            // 4: deflate, relax
+            let mut x_f = x_1.clone();
+            let (rep2, w_out) = ctx.relax_stage(&format!("{tag}-final"), &mut x_f, &down)?;
+            let (obs_f, counts_f) = observe(&x_f, params.pack.contact)?;
+            let analysis = analyse_cycle(
+                eps,
+                [
+                    RelaxedState {
+                        config: &x_start,
+                        observables: &obs_start,
+                        counts: &counts_start,
+                    },
+                    RelaxedState {
+                        config: &x_1,
+                        observables: &obs_1,
+                        counts: &counts_1,
+                    },
+                    RelaxedState {
+                        config: &x_f,
+                        observables: &obs_f,
+                        counts: &counts_f,
+                    },
+                ],
+                [
+                    LegRelaxation {
+                        reports: &rep1,
+                        work: w_in,
+                    },
+                    LegRelaxation {
+                        reports: &rep2,
+                        work: w_out,
+                    },
+                ],
+                params.bin_width,
+                &params.fit,
+            )?;
+            let profiles = dir.join("profiles");
+            io::write_profile_csv(
+                &profiles.join(format!("{tag}-inflation.csv")),
+                &analysis.inflation_profile,
+            )?;
+            io::write_profile_csv(
+                &profiles.join(format!("{tag}-deflation.csv")),
+                &analysis.deflation_profile,
+            )?;
+            io::write_fit_curves_csv(
+                &profiles.join(format!("{tag}-fit.csv")),
+                &analysis.fit_curves,
+            )?;
+            if params.cycles > 1 {
+                per_cycle.push(CycleRecord {
+                    inflation: eps,
+                    cycle: c,
+                    e_start: obs_start.energy,
+                    p_start: obs_start.pressure,
+                    delta_e_percent_of_e_b: 100.0 * (obs_start.energy - obs_f.energy)
+                        / obs_b.energy,
+                    cumulative_delta_e_percent: 100.0 * (obs_b.energy - obs_f.energy)
+                        / obs_b.energy,
+                    rearranged_fraction: rearranged_fraction(&x_start, &x_f),
+                    row: analysis.row.clone(),
+                });
+            }
+            if c == 1 {
+                rows.push(analysis.row);
+            }
+            x_start = x_f;
+            obs_start = obs_f;
+            counts_start = counts_f;
+        }
+    }
+    if params.cycles > 1 {
+        write_per_cycle_csv(&dir.join("per-cycle.csv"), &per_cycle)?;
     }
     let results = CycleResults {
         version: format!("amorph {}", env!("CARGO_PKG_VERSION")),
@@ -549,6 +654,7 @@ pub fn run_cycle(
         prepared: obs_b,
         area,
         rows,
+        per_cycle,
     };
     let json = serde_json::to_vec_pretty(&results)
         .map_err(|e| CycleError::Io(io::IoError::Encode(e.to_string())))?;
@@ -558,6 +664,36 @@ pub fn run_cycle(
         .map_err(|e| CycleError::Io(io::IoError::Encode(e.to_string())))?;
     io::write_atomic(&dir.join("timing.json"), &tj)?;
     Ok(results)
+}
+
+/// The per-cycle table of a many-cycle run, one line per cycle, for plotting.
+fn write_per_cycle_csv(path: &Path, records: &[CycleRecord]) -> Result<(), CycleError> {
+    let mut s = String::from(
+        "inflation,cycle,e_start,e_1,e_f,p_start,p_f,delta_e_percent_of_e_b,cumulative_delta_e_percent,delta_p_percent,kappa_e,kappa_o,chi2_dof,rearranged_fraction,fire_steps,dem_steps\n",
+    );
+    for r in records {
+        s.push_str(&format!(
+            "{:?},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{}\n",
+            r.inflation,
+            r.cycle,
+            r.e_start,
+            r.row.e_1,
+            r.row.e_f,
+            r.p_start,
+            r.row.p_f,
+            r.delta_e_percent_of_e_b,
+            r.cumulative_delta_e_percent,
+            r.row.delta_p_percent,
+            r.row.kappa_e,
+            r.row.kappa_o,
+            r.row.chi2_dof,
+            r.rearranged_fraction,
+            r.row.fire_steps[0] + r.row.fire_steps[1],
+            r.row.dem_steps[0] + r.row.dem_steps[1],
+        ));
+    }
+    io::write_atomic(path, s.as_bytes())?;
+    Ok(())
 }
 
 /// Whether `dir` holds a run (or the start of one): `checkpoints/`, `results.json` or a lock.
@@ -651,6 +787,7 @@ fn write_dissipation(path: &Path, cfg: &Config, t: &[[f64; 2]]) -> Result<(), Cy
 #[cfg(test)]
 mod tests {
     use super::*;
+    use amorph_contact::DVec2;
 
     fn scratch(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("amorph-run-{}-{name}", std::process::id()));
@@ -700,11 +837,27 @@ mod tests {
                 "inertial",
             ),
             (with(&|p| p.pack.n = 3), "too few"),
+            (with(&|p| p.cycles = 0), "cycles = 0"),
+            (with(&|p| p.cycles = MAX_CYCLES + 1), "between 1 and"),
             (with(&|p| p.pack.contact.kn = -1.0), "k_n"),
         ] {
             let m = refused(&p);
             assert!(m.contains(what), "{what}: {m}");
         }
+    }
+
+    #[test]
+    fn rearranged_fraction_counts_disks_moved_beyond_a_tenth_of_r1() {
+        let pos: Vec<DVec2> = (0..4)
+            .map(|i| DVec2::new(3.0 + 2.5 * i as f64, 0.0))
+            .collect();
+        let a = Config::new(pos.clone(), vec![0.5, 0.5, 0.7, 0.7], 1.0, 20.0).unwrap();
+        assert_eq!(rearranged_fraction(&a, &a), 0.0);
+        let mut b = a.clone();
+        // R1 = 0.5: 0.06 is beyond 0.05, 0.04 is not
+        b.pos[0].y += 0.06;
+        b.pos[3].x -= 0.04;
+        assert_eq!(rearranged_fraction(&a, &b), 0.25);
     }
 
     #[test]

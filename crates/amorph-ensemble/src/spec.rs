@@ -161,7 +161,7 @@ pub struct GeometrySpec {
 /// inflations = [0.15]
 /// seeds = { start = 1, count = 4 }       # or seeds = [1, 2, 7]
 /// dynamics = ["fire", "paper"]           # optional, default ["fire"]: "fire", "dem", or a [dem.NAME]
-/// cycles = 1                             # optional; only 1 exists so far
+/// cycles = 1                             # optional: cycles per member (`amorph cycle --cycles`)
 ///
 /// [dem.paper]                            # a named damped dynamics (amorph_packing::DemRelax)
 /// params = { dt = 1e-4, gamma_n = 50000.0 }
@@ -190,7 +190,9 @@ pub struct Spec {
     /// Names of the cycle's relaxation dynamics: "fire", "dem" (the default damped
     /// dynamics, or `[dem.dem]`), or the name of a `[dem.NAME]` table. Default `["fire"]`.
     pub dynamics: Option<OneOrMany<String>>,
-    /// Inflation–deflation cycles per member. Only 1 exists so far.
+    /// Inflation–deflation cycles per member (default 1, or `[base]`'s `cycles`). The
+    /// summary pools each member's first cycle; every cycle is in the member's
+    /// `results.json` (`per_cycle`) and `per-cycle.csv`.
     pub cycles: Option<u64>,
     /// Named damped dynamics, referred to in `dynamics`.
     #[serde(default)]
@@ -272,9 +274,10 @@ impl Spec {
             }
         }
         if let Some(c) = spec.cycles {
-            if c != 1 {
+            if c == 0 || c > amorph_cycle::MAX_CYCLES as u64 {
                 return Err(spec_err(format!(
-                    "cycles = {c}: a member runs one inflation–deflation cycle; multi-cycle runs (`amorph cycle --cycles M`) do not exist yet, so set cycles = 1 or leave it out"
+                    "cycles = {c}: give the number of inflation–deflation cycles per member, from 1 (the default) to {}",
+                    amorph_cycle::MAX_CYCLES
                 )));
             }
         }
@@ -387,7 +390,7 @@ impl Spec {
                 )));
             }
         }
-        let cycles = self.cycles.unwrap_or(1);
+        let cycles = self.cycles.unwrap_or(base.cycles as u64);
 
         let mut members = Vec::new();
         let with_r_in = self.geometries.is_some();
@@ -403,6 +406,7 @@ impl Spec {
                             params.pack.target = Target::Pressure { p, rel_tol: tol };
                             params.inflations = vec![eps];
                             params.dynamics = *d;
+                            params.cycles = cycles as usize;
                             let index = members.len();
                             let mut name = format!("m{index:04}-n{n}");
                             if with_r_in {
@@ -464,6 +468,18 @@ seeds = { start = 5, count = 3 }
             (600, 30.0, 0.25)
         );
         assert!(m.iter().all(|m| m.dynamics == "fire" && m.cycles == 1));
+        assert!(m.iter().all(|m| m.params.cycles == 1));
+        // cycles reaches every member's run parameters, from the spec or from [base]
+        let three = Spec::parse(&format!("{SMALL}cycles = 3\n"))
+            .unwrap()
+            .members()
+            .unwrap();
+        assert!(three.iter().all(|m| m.cycles == 3 && m.params.cycles == 3));
+        let base = Spec::parse(&format!("{SMALL}[base]\ncycles = 2\n"))
+            .unwrap()
+            .members()
+            .unwrap();
+        assert!(base.iter().all(|m| m.cycles == 2 && m.params.cycles == 2));
         for (k, m) in m.iter().enumerate() {
             assert_eq!(m.index, k);
             assert_eq!(m.params.pack.seed, m.seed);
@@ -539,7 +555,10 @@ seeds = { start = 5, count = 3 }
     fn bad_specs_say_what_is_wrong() {
         let one = "pressures = [1.0]\ninflations = [0.1]\nseeds = [1]\n";
         for (text, what) in [
-            (format!("{one}cycles = 3\n"), "multi-cycle runs"),
+            (
+                format!("{one}n = 300\ncycles = 0\n"),
+                "cycles = 0: give the number",
+            ),
             (one.to_string(), "give the system size"),
             (
                 format!("{one}n = [300]\ngeometries = [{{ n = 300 }}]\n"),

@@ -42,6 +42,10 @@ pub struct CycleArgs {
     /// Inflation applied in K relaxed sub-steps (1 = instantaneous, as in the paper).
     #[arg(long, value_name = "K", value_parser = common::at_least_one, allow_negative_numbers = true)]
     pub substeps: Option<usize>,
+    /// Inflation–deflation cycles per inflation, each starting where the last ended;
+    /// every cycle is recorded (results.json `per_cycle`, per-cycle.csv) [default: 1].
+    #[arg(long, value_name = "M", value_parser = common::at_least_one, allow_negative_numbers = true)]
+    pub cycles: Option<usize>,
     /// Radial bin width of the profiles.
     #[arg(long, value_name = "W", value_parser = common::positive_f64, allow_negative_numbers = true)]
     pub bin_width: Option<f64>,
@@ -139,6 +143,9 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
     }
     if let Some(w) = args.bin_width {
         p.bin_width = w;
+    }
+    if let Some(m) = args.cycles {
+        p.cycles = m;
     }
     p.dynamics = args.dynamics.apply(p.dynamics)?;
     args.prep.apply(&mut p.pack);
@@ -239,6 +246,24 @@ pub fn print_table(r: &CycleResults) {
             row.kappa_o2_i,
             row.delta_e_per_area
         );
+    }
+    if !r.per_cycle.is_empty() {
+        println!(
+            "\n{:>6} {:>6} {:>12} {:>12} {:>10} {:>12} {:>10}",
+            "ε", "cycle", "E_start", "E_f", "ΔE % E_b", "cumul. ΔE %", "rearr."
+        );
+        for c in &r.per_cycle {
+            println!(
+                "{:>6.3} {:>6} {:>12.6} {:>12.6} {:>10.4} {:>12.4} {:>10.4}",
+                c.inflation,
+                c.cycle,
+                c.e_start,
+                c.row.e_f,
+                c.delta_e_percent_of_e_b,
+                c.cumulative_delta_e_percent,
+                c.rearranged_fraction
+            );
+        }
     }
 }
 
