@@ -152,11 +152,13 @@ pub struct Row {
     /// Damped-dynamics steps of the inflation and deflation relaxations (0 with FIRE).
     #[serde(default)]
     pub dem_steps: [u64; 2],
-    /// Energy removed by the contact dashpots in the inflation and deflation relaxations.
-    #[serde(default)]
+    /// Energy removed by the contact dashpots in the inflation and deflation relaxations
+    /// (NaN, written `null`, where the engine did not tally it: a cycle LAMMPS ran).
+    #[serde(default, deserialize_with = "pair_or_nan")]
     pub dissipated_normal: [f64; 2],
-    /// Energy removed by viscous damping in the inflation and deflation relaxations.
-    #[serde(default)]
+    /// Energy removed by viscous damping in the inflation and deflation relaxations (NaN
+    /// where not tallied).
+    #[serde(default, deserialize_with = "pair_or_nan")]
     pub dissipated_viscous: [f64; 2],
     /// Kinetic energy when the damped dynamics stopped (or handed off), per leg.
     #[serde(default)]
@@ -172,6 +174,13 @@ pub struct Row {
 /// so that a results.json reads back into [`CycleResults`].
 fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// A pair of `f64` of which either may have been written `null` (NaN: a quantity the
+/// engine did not measure, e.g. the dissipation by channel of a cycle LAMMPS ran).
+fn pair_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let [a, b] = <[Option<f64>; 2]>::deserialize(d)?;
+    Ok([a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN)])
 }
 
 /// `Option<ThetaBc>` as results.json has always written it: the name, or `""` for none.

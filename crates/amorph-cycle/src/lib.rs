@@ -35,6 +35,7 @@
 
 pub mod analysis;
 pub mod fields;
+pub mod handoff;
 pub mod lammps;
 pub mod lock;
 mod run;
