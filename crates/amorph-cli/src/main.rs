@@ -5,7 +5,8 @@
 //! evaluate their observables (`eval`), convert between file formats (`convert`),
 //! evaluate continuum solutions (`profile`), fit screening parameters (`fit`), run
 //! the inflation–deflation cycle (`cycle`) and studies of many cycles, locally or on Slurm
-//! (`ensemble`). Run `amorph help SUBCOMMAND` for details.
+//! (`ensemble`), and hand a cycle too big for one node to LAMMPS (`lammps-deck`, then
+//! `analyze`). Run `amorph help SUBCOMMAND` for details.
 
 mod cmd;
 
@@ -39,6 +40,10 @@ enum Command {
     Profile(cmd::profile::ProfileArgs),
     /// Fit κe, κo, chirality and λ̃ to a measured angle-averaged displacement profile.
     Fit(cmd::fit::FitArgs),
+    /// Write a directory that runs one cycle in LAMMPS (data file, input script, record).
+    LammpsDeck(cmd::lammps_deck::LammpsDeckArgs),
+    /// Analyse a cycle LAMMPS ran from a `lammps-deck` directory into results.json.
+    Analyze(cmd::analyze::AnalyzeArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -53,6 +58,8 @@ fn main() -> std::process::ExitCode {
         Command::Ensemble(a) => cmd::ensemble::run(a),
         Command::Profile(a) => cmd::profile::run(a),
         Command::Fit(a) => cmd::fit::run(a),
+        Command::LammpsDeck(a) => cmd::lammps_deck::run(a),
+        Command::Analyze(a) => cmd::analyze::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
