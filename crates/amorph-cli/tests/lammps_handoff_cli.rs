@@ -3,7 +3,9 @@
 //! same prepared packing, `lmp -in in.cycle` in the deck directory, and `amorph analyze`;
 //! both engines' results are compared. Needs `lmp` (Debian: `apt-get install lammps`;
 //! .ci/run installs it); without it the test says so and passes. AMORPH_HANDOFF_N sets
-//! N (default 400) to measure larger systems by hand.
+//! N (default 400, about 11 s of LAMMPS on one core) to measure larger systems by hand:
+//! N = 2000 takes about 45 s of LAMMPS on one core, too long for a test. Measured on both:
+//! the same step counts in both legs and E_1, E_f equal to ~1e-14 relative.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
