@@ -205,6 +205,7 @@ impl Deck {
                 max_steps: self.max_steps,
             }),
             inertial: None,
+            cycles: 1,
         }
     }
 }
@@ -687,6 +688,7 @@ pub fn analyse_deck(dir: &Path, out: &Path) -> Result<CycleResults, HandoffError
         prepared: observed[0].0.clone(),
         area: x_b.area(),
         rows: vec![analysis.row],
+        per_cycle: Vec::new(),
     };
     let tag = stage_tag(eps);
     for sub in ["profiles", "configs"] {
