@@ -29,6 +29,10 @@ pub struct ProtocolArgs {
     /// Seeds 1..=S.
     #[arg(long, default_value_t = 6)]
     seeds: u64,
+    /// Start at this seed instead of 1 (so that a second process can take the last seeds
+    /// of a study; the table of each process has the seeds it ran or found finished).
+    #[arg(long, default_value_t = 1)]
+    seed_from: u64,
     /// Inflations ε.
     #[arg(long, value_delimiter = ',', default_value = "0.05,0.25")]
     inflations: Vec<f64>,
@@ -283,7 +287,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let out = crate::root().join("target/paper");
     std::fs::create_dir_all(&out)?;
     let mut rows: Vec<RunRow> = Vec::new();
-    for seed in 1..=args.seeds {
+    for seed in args.seed_from..=args.seeds {
         let mut pack = PackParams {
             n,
             seed,

@@ -141,3 +141,31 @@ fn bad_input_is_named() {
         "a pressure and a wall radius at once must be refused"
     );
 }
+
+#[test]
+fn many_cycles_print_and_write_one_line_per_cycle() {
+    let d = scratch("cycles");
+    let out = d.join("run");
+    let mut args: Vec<&str> = SMALL.to_vec();
+    let o = out.to_str().unwrap();
+    args.extend(["--cycles", "3", "--out", o]);
+    let r = amorph(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(stdout.contains("cumul. ΔE %"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("per-cycle.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(v["params"]["cycles"], 3);
+    assert_eq!(v["per_cycle"].as_array().unwrap().len(), 3);
+    assert_eq!(v["per_cycle"][2]["cycle"], 3);
+    // zero cycles is refused before any work, naming the flag's value
+    let bad = d.join("bad");
+    let mut args: Vec<&str> = SMALL.to_vec();
+    args.extend(["--cycles", "0", "--out", bad.to_str().unwrap()]);
+    let r = amorph(&args);
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("cycles"));
+    assert!(!bad.exists());
+}
