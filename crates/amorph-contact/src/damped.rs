@@ -264,6 +264,8 @@ impl ForceField {
                 t.energy += 0.4 * fel * delta;
                 t.wall_force += fel;
                 t.wall_force_vec += dir * fel;
+                t.wall_moment += l * fel;
+                t.wall_de_dr_out += self.params.wall_de_dr_out(ri, r_out, fel, delta);
             }
         }
         t

@@ -141,6 +141,26 @@ pub struct Totals {
     pub wall_force_vec: DVec2,
     /// Net force exerted by the disks on the central disk.
     pub inner_force_vec: DVec2,
+    /// Σ |x_i| F over outer-wall contacts: the wall contacts' moment about the centre
+    /// (the wall's share of Σ_i x_i·F_i, with the sign of a force pushing inward).
+    #[serde(default)]
+    pub wall_moment: f64,
+    /// ∂E/∂r_out at fixed disk positions: −Σ_wall F, plus, with
+    /// [`WallReff::Lammps`](crate::WallReff::Lammps), the change of the effective radius
+    /// with r_out.
+    #[serde(default)]
+    pub wall_de_dr_out: f64,
+}
+
+impl Totals {
+    /// dE/dr_out when every disk position is scaled with the wall about the centre
+    /// (x_i = (r_out/r_out0) s_i at fixed s_i, r_in fixed):
+    /// (Σ_i x_i·∇_i E)/r_out + ∂E/∂r_out = (wall_moment − virial)/r_out + wall_de_dr_out.
+    /// The disk–disk and central-disk contacts enter through the virial Σ ℓ F (for a pair,
+    /// x_i·F_ij + x_j·F_ji = ℓ F), the wall through its moment Σ |x_i| F.
+    pub fn de_dr_out_affine(&self, r_out: f64) -> f64 {
+        (self.wall_moment - self.virial) / r_out + self.wall_de_dr_out
+    }
 }
 
 /// The force engine for one container (radii, r_in, r_out fixed between calls unless set).
@@ -198,6 +218,18 @@ impl ForceField {
 
     /// Change the wall radius.
     pub fn set_r_out(&mut self, r_out: f64) {
+        self.r_out = r_out;
+    }
+
+    /// Change the wall radius and keep the neighbour list when that is safe: when the
+    /// wall has moved inward by less than half the skin since the list was built (its
+    /// wall candidates then still hold every disk that can touch it while the disks move
+    /// less than half the skin, which the rebuild rule checks). Otherwise the list is
+    /// rebuilt at the next evaluation, as after [`set_r_out`](Self::set_r_out). For a
+    /// wall that moves a little at every step (the enthalpy minimisation of
+    /// amorph-packing), where [`set_r_out`](Self::set_r_out) would rebuild every time.
+    pub fn move_wall(&mut self, r_out: f64) {
+        self.list.shift_wall(self.r_in, r_out);
         self.r_out = r_out;
     }
 
@@ -284,6 +316,8 @@ impl ForceField {
                 t.energy += 0.4 * fm * delta;
                 t.wall_force += fm;
                 t.wall_force_vec += dir * fm;
+                t.wall_moment += l * fm;
+                t.wall_de_dr_out += self.params.wall_de_dr_out(ri, r_out, fm, delta);
             }
         }
         t

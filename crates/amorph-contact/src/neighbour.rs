@@ -56,7 +56,9 @@ fn sqrt_reff(coef: &mut [[f64; 2]], k: f64) {
 /// A Verlet neighbour list over the mobile disks, plus wall and central-disk candidates.
 ///
 /// Rebuild rule: a rebuild happens when any disk has moved more than half the skin since
-/// the last build, or when r_in, r_out or the number of disks changed. Between rebuilds
+/// the last build, or when r_in, r_out or the number of disks changed (except a wall
+/// moved by [`ForceField::move_wall`](crate::ForceField::move_wall) by less than half the
+/// skin inward, which the wall candidates cover). Between rebuilds
 /// every pair within R_i + R_j of each other is in the list (each disk moved < skin/2).
 #[derive(Clone, Debug)]
 pub struct NeighbourList {
@@ -71,6 +73,8 @@ pub struct NeighbourList {
     pub(crate) inner: Vec<u32>,
     pub(crate) ref_pos: Vec<DVec2>,
     built_for: Option<(f64, f64)>,
+    /// The wall radius of the last build (`built_for` follows [`shift_wall`](Self::shift_wall)).
+    r_out_built: f64,
     builds: usize,
     // cell-list scratch
     cell_start: Vec<u32>,
@@ -92,6 +96,7 @@ impl NeighbourList {
             inner: Vec::new(),
             ref_pos: Vec::new(),
             built_for: None,
+            r_out_built: f64::NAN,
             builds: 0,
             cell_start: Vec::new(),
             cell_items: Vec::new(),
@@ -122,6 +127,19 @@ impl NeighbourList {
     /// Force a rebuild at the next [`ensure`](Self::ensure).
     pub fn invalidate(&mut self) {
         self.built_for = None;
+    }
+
+    /// The wall moves to `r_out` (the central disk stays at `r_in`): the list stays valid
+    /// while the wall is less than half the skin inside where it was at the last build
+    /// (a disk that touches the wall then was within r_out − skin of it at the build,
+    /// having moved less than half the skin), and is marked for a rebuild otherwise.
+    pub(crate) fn shift_wall(&mut self, r_in: f64, r_out: f64) {
+        match self.built_for {
+            Some((r, _)) if r == r_in && r_out > self.r_out_built - 0.5 * self.skin => {
+                self.built_for = Some((r_in, r_out));
+            }
+            _ => self.built_for = None,
+        }
     }
 
     /// Total number of (directed) neighbour entries.
@@ -286,6 +304,7 @@ impl NeighbourList {
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
         self.built_for = Some((r_in, r_out));
+        self.r_out_built = r_out;
         self.builds += 1;
     }
 }

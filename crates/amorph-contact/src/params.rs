@@ -90,4 +90,16 @@ impl ContactParams {
             WallReff::Lammps => r * 2.0 * r_out / (2.0 * r_out - r),
         }
     }
+
+    /// ∂U/∂r_out at a fixed disk position of a wall contact of a disk of radius `r` with
+    /// force `f` and overlap `delta` (δ = |x| + r − r_out): −f, plus, with
+    /// [`WallReff::Lammps`], ∂U/∂R_eff · ∂R_eff/∂r_out = −U r/(2 r_out (2 r_out − r)),
+    /// U = (2/5) f δ.
+    #[inline]
+    pub fn wall_de_dr_out(&self, r: f64, r_out: f64, f: f64, delta: f64) -> f64 {
+        match self.wall_reff {
+            WallReff::Flat => -f,
+            WallReff::Lammps => -f - 0.4 * f * delta * r / (2.0 * r_out * (2.0 * r_out - r)),
+        }
+    }
 }

@@ -364,3 +364,89 @@ fn kernel_variants_agree() {
         assert!(total.length() <= 1e-12 * f[0].length(), "{extra}: {total}");
     }
 }
+
+/// A wall moved by `move_wall`: the list is kept while the wall has moved inward by less
+/// than half the skin since the build, rebuilt otherwise, and in every case the energy,
+/// the wall sums and the forces equal those of a freshly built engine at that wall
+/// radius (a kept list misses no wall contact).
+#[test]
+fn a_moved_wall_keeps_the_list_only_while_it_is_safe() {
+    let n = 400;
+    let cfg = random_config(n, 11, (n as f64 * 0.9).sqrt() + 1.5);
+    let p = ContactParams {
+        skin: 0.2,
+        wall_reff: WallReff::Lammps,
+        ..Default::default()
+    };
+    let mut ff = ForceField::new(&cfg, p).unwrap();
+    let mut f = vec![DVec2::ZERO; n];
+    ff.compute(&cfg.pos, &mut f);
+    let builds = ff.neighbour_list().builds();
+    let r0 = cfg.r_out;
+    // inward by 0.09 (< skin/2 = 0.1), outward, back: one list; then 0.11 inward: rebuilt
+    for (dr, kept) in [
+        (-0.05, true),
+        (-0.09, true),
+        (0.3, true),
+        (0.0, true),
+        (-0.11, false),
+    ] {
+        let before = ff.neighbour_list().builds();
+        ff.move_wall(r0 + dr);
+        let t = ff.compute(&cfg.pos, &mut f);
+        assert_eq!(ff.neighbour_list().builds() == before, kept, "dr = {dr}");
+        let mut c = cfg.clone();
+        c.r_out = r0 + dr;
+        let mut fresh = ForceField::new(&c, p).unwrap();
+        let mut g = vec![DVec2::ZERO; n];
+        let u = fresh.compute(&c.pos, &mut g);
+        assert!((t.energy - u.energy).abs() <= 1e-12 * u.energy, "dr = {dr}");
+        assert!(u.wall_force > 0.0 && u.wall_moment > 0.0);
+        for (a, b) in [
+            (t.wall_force, u.wall_force),
+            (t.wall_moment, u.wall_moment),
+            (t.wall_de_dr_out, u.wall_de_dr_out),
+        ] {
+            assert!((a - b).abs() <= 1e-12 * b.abs(), "dr = {dr}: {a} vs {b}");
+        }
+        for (a, b) in f.iter().zip(&g) {
+            assert!((*a - *b).length() <= 1e-9 * (1.0 + b.length()), "dr = {dr}");
+        }
+    }
+    assert_eq!(ff.neighbour_list().builds(), builds + 1);
+}
+
+/// ∂E/∂r_out at fixed positions (`wall_de_dr_out`) by a central finite difference in
+/// r_out, for both wall conventions and a stiffer wall.
+#[test]
+fn the_wall_derivative_is_that_of_the_energy() {
+    let n = 300;
+    let cfg = random_config(n, 5, (n as f64 * 0.9).sqrt() + 1.5);
+    for (wall_reff, wall_kn_factor) in [
+        (WallReff::Flat, 1.0),
+        (WallReff::Lammps, 1.0),
+        (WallReff::Lammps, 5.0),
+    ] {
+        let p = ContactParams {
+            wall_reff,
+            wall_kn_factor,
+            ..Default::default()
+        };
+        let at = |r: f64| {
+            let mut c = cfg.clone();
+            c.r_out = r;
+            let mut ff = ForceField::new(&c, p).unwrap();
+            let mut f = vec![DVec2::ZERO; n];
+            ff.compute(&c.pos, &mut f)
+        };
+        let t = at(cfg.r_out);
+        assert!(t.wall_force > 0.0);
+        let h = 1e-6;
+        let fd = (at(cfg.r_out + h).energy - at(cfg.r_out - h).energy) / (2.0 * h);
+        assert!(
+            (fd - t.wall_de_dr_out).abs() <= 1e-6 * t.wall_force,
+            "{wall_reff:?} ×{wall_kn_factor}: {} vs finite difference {fd}",
+            t.wall_de_dr_out
+        );
+    }
+}
