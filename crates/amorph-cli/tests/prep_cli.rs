@@ -199,3 +199,78 @@ fn run_file_takes_the_route_and_annealing() {
     assert_eq!(pack["route"]["Compress"]["step"], 0.05);
     assert_eq!(pack["anneal"]["cycles"], 1);
 }
+
+/// `--pressure-search enthalpy|bracket` reaches the packing: both meet the pressure (as
+/// different packings), an unknown method is refused by name, and a run file's
+/// `pressure_search` is recorded with the cycle's parameters.
+#[test]
+fn the_pressure_search_method_is_chosen_by_flag_and_run_file() {
+    let d = dir("pressure-search");
+    let mut configs = Vec::new();
+    for m in ["enthalpy", "bracket"] {
+        let out = d.join(format!("{m}.cbor"));
+        let o = amorph(&[
+            "pack",
+            "--n",
+            "300",
+            "--pressure",
+            "30",
+            "--seed",
+            "2",
+            "--pressure-search",
+            m,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("force evaluations"), "{err}");
+        let l = amorph_io::read_any(&out, None).unwrap();
+        let obs = amorph_contact::observe(&l.config, Default::default())
+            .unwrap()
+            .0;
+        assert!(
+            (obs.pressure - 30.0).abs() <= 0.3,
+            "{m}: P = {}",
+            obs.pressure
+        );
+        assert!(obs.f_max < 1e-6);
+        configs.push(l.config);
+    }
+    assert_ne!(configs[0], configs[1], "two methods, two histories");
+    let o = amorph(&[
+        "pack",
+        "--n",
+        "300",
+        "--pressure",
+        "30",
+        "--seed",
+        "2",
+        "--pressure-search",
+        "newton",
+        "-o",
+        d.join("x.cbor").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("newton"));
+
+    let f = d.join("run.toml");
+    std::fs::write(
+        &f,
+        "inflations = [0.05]\n[pack]\nn = 200\nseed = 4\npressure_search = \"Enthalpy\"\n[pack.target]\nPressure = { p = 30.0, rel_tol = 0.01 }\n",
+    )
+    .unwrap();
+    let out = d.join("run");
+    let o = amorph(&[
+        "cycle",
+        "--config",
+        f.to_str().unwrap(),
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let res: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(res["params"]["pack"]["pressure_search"], "Enthalpy");
+}

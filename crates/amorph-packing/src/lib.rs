@@ -30,6 +30,7 @@
 //! - No I/O: progress goes to a caller-supplied callback.
 
 mod dynamics;
+mod enthalpy;
 mod order;
 mod relax;
 mod search;
@@ -38,12 +39,13 @@ pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, Observables
 pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
 pub use amorph_fire::{FireError, FireParams, FireReport};
 pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
+pub use enthalpy::{MAX_ROUNDS, enthalpy};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};
 pub use relax::{Progress, RelaxReport, relax, relax_with};
 pub use search::{
     Anneal, AnnealStep, BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing,
-    PressureStep, Route, Target, bidisperse_disk_area, bidisperse_radius, pack, r_out_for_phi,
-    random_placement,
+    PressureSearch, PressureStep, Route, Target, bidisperse_disk_area, bidisperse_radius, pack,
+    r_out_for_phi, random_placement,
 };
 
 /// Errors of packing preparation.

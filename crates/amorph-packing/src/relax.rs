@@ -103,9 +103,28 @@ pub(crate) fn relax_field(
         last: Totals::default(),
     };
     let x: &mut [f64] = bytemuck::cast_slice_mut(&mut cfg.pos);
+    let result = minimize_on_pool(&mut obj, x, fire, stage, progress);
+    let list_builds = obj.ff.neighbour_list().builds() - builds0;
+    Ok(RelaxReport {
+        fire: Some(result?),
+        dem: None,
+        list_builds,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// FIRE on `obj` from `x`, on the rayon pool, with progress about every 1000 steps and
+/// at the end; a failure is a [`PackingError::Relax`] naming `stage`.
+pub(crate) fn minimize_on_pool<O: Objective + Send>(
+    obj: &mut O,
+    x: &mut [f64],
+    fire: &FireParams,
+    stage: &str,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<FireReport, PackingError> {
     let result = if rayon::current_thread_index().is_some() {
         // already on a pool thread: its parallel loops run without a hand-over
-        minimize_with(&mut obj, x, fire, |s: &StepInfo| {
+        minimize_with(obj, x, fire, |s: &StepInfo| {
             if s.step % 1000 == 0 {
                 progress(&Progress {
                     stage,
@@ -124,7 +143,7 @@ pub(crate) fn relax_field(
         let (tx, rx) = std::sync::mpsc::channel::<(u64, f64, f64)>();
         let mut out = None;
         rayon::in_place_scope(|sc| {
-            let (obj, out) = (&mut obj, &mut out);
+            let out = &mut out;
             sc.spawn(move |_| {
                 *out = Some(minimize_with(obj, x, fire, |s: &StepInfo| {
                     if s.step % 1000 == 0 {
@@ -145,7 +164,6 @@ pub(crate) fn relax_field(
         });
         out.expect("the minimisation job ran")
     };
-    let list_builds = obj.ff.neighbour_list().builds() - builds0;
     match result {
         Ok(rep) => {
             progress(&Progress {
@@ -154,12 +172,7 @@ pub(crate) fn relax_field(
                 energy: rep.energy,
                 f_max: rep.f_max,
             });
-            Ok(RelaxReport {
-                fire: Some(rep),
-                dem: None,
-                list_builds,
-                seconds: t0.elapsed().as_secs_f64(),
-            })
+            Ok(rep)
         }
         Err(e) => Err(PackingError::Relax {
             stage: stage.to_string(),

@@ -50,6 +50,31 @@ pub enum Route {
     },
 }
 
+/// How the pressure search changes the wall radius (physics.md §3, step 2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PressureSearch {
+    /// A bracket of full FIRE relaxations at fixed wall radii, with affine rescaling
+    /// between them and a secant on P^{2/3} (the original method; what parameters written
+    /// without this field used).
+    #[default]
+    Bracket,
+    /// One FIRE minimisation of the enthalpy E + P π (r_out² − r_in²) with r_out as one
+    /// more degree of freedom (the disks follow it affinely), then a relaxation at the
+    /// fixed r_out it found, repeated with a corrected P only if the virial pressure is
+    /// off by more than the tolerance (crate::enthalpy). Faster: docs/performance.md.
+    Enthalpy,
+}
+
+impl PressureSearch {
+    // parameters written before the enthalpy route existed were made by the bracket
+    fn legacy() -> Self {
+        PressureSearch::Bracket
+    }
+    fn is_legacy(&self) -> bool {
+        *self == PressureSearch::Bracket
+    }
+}
+
 /// Annealing after the preparation: `cycles` inflation cycles of the central disk by
 /// `inflation` (r_in → (1 + ε) r_in, relax, back, relax), then, for a pressure target,
 /// the pressure search again from the annealed state. A prepared packing that a small
@@ -109,6 +134,14 @@ pub struct PackParams {
     /// Annealing cycles after the preparation (default none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub anneal: Option<Anneal>,
+    /// How a pressure target is met (default [`PressureSearch::Bracket`]; parameters
+    /// written without this field read as [`PressureSearch::Bracket`], the method that
+    /// made them, and the bracket writes no key, so their bytes are unchanged).
+    #[serde(
+        default = "PressureSearch::legacy",
+        skip_serializing_if = "PressureSearch::is_legacy"
+    )]
+    pub pressure_search: PressureSearch,
 }
 
 // parameters written before routes and annealing existed keep their bytes (and the
@@ -135,6 +168,7 @@ impl Default for PackParams {
             dynamics: Dynamics::Fire,
             route: Route::Random,
             anneal: None,
+            pressure_search: PressureSearch::default(),
         }
     }
 }
@@ -495,7 +529,8 @@ pub fn pack(
     })
 }
 
-/// For a pressure target, the pressure search from `cfg` (nothing otherwise).
+/// For a pressure target, the pressure search from `cfg` by the method of
+/// `params.pressure_search` (nothing otherwise).
 fn meet_pressure(
     cfg: &mut Config,
     params: &PackParams,
@@ -505,7 +540,11 @@ fn meet_pressure(
 ) -> Result<(), PackingError> {
     if let Target::Pressure { p, rel_tol } = params.target {
         let mut ff = ForceField::new(cfg, params.contact)?;
-        pressure_search(
+        let method = match params.pressure_search {
+            PressureSearch::Bracket => pressure_search,
+            PressureSearch::Enthalpy => crate::enthalpy::enthalpy_search,
+        };
+        method(
             cfg,
             &mut ff,
             params,

@@ -147,13 +147,18 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
             .iter()
             .map(|r| r.dem.as_ref().map_or(0, |d| d.steps))
             .sum();
+        let evaluations: u64 = packing
+            .relaxations
+            .iter()
+            .map(|r| r.fire.as_ref().map_or(0, |f| f.evaluations))
+            .sum();
         let damped = if dem > 0 {
             format!(" after {dem} damped steps")
         } else {
             String::new()
         };
         eprintln!(
-            "packed N = {}, r_out = {:.6}, Φ = {:.6}, P = {:.6e}, E = {:.6e}, F_max = {:.3e}; {} relaxations, {} FIRE steps{damped}, {:.2} s wall; wrote {} ({})",
+            "packed N = {}, r_out = {:.6}, Φ = {:.6}, P = {:.6e}, E = {:.6e}, F_max = {:.3e}; {} relaxations, {} FIRE steps ({evaluations} force evaluations){damped}, {:.2} s wall; wrote {} ({})",
             o.n,
             o.r_out,
             o.phi,

@@ -2,7 +2,7 @@
 //! placement to the target (the research line's stepwise compression), annealing, and
 //! the wall's stiffness (docs/physics.md §3).
 
-use amorph_packing::{Anneal, PackParams, Route};
+use amorph_packing::{Anneal, PackParams, PressureSearch, Route};
 
 use super::common;
 
@@ -28,6 +28,29 @@ pub struct PrepArgs {
     /// inputs use 5) [default: 1].
     #[arg(long, value_name = "X", allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub wall_kn_factor: Option<f64>,
+    /// How a target pressure is met: `enthalpy`, one minimisation of E + P·A with the
+    /// wall radius as a degree of freedom, or `bracket`, a bracket of full relaxations
+    /// at fixed wall radii [default: the run file's, else the library's default].
+    #[arg(long, value_enum, value_name = "METHOD")]
+    pub pressure_search: Option<PressureSearchArg>,
+}
+
+/// `--pressure-search`: how the wall radius of a pressure target is found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PressureSearchArg {
+    /// Full FIRE relaxations at fixed wall radii, a secant on P^{2/3} in a bracket.
+    Bracket,
+    /// One FIRE minimisation of the enthalpy, r_out one more degree of freedom.
+    Enthalpy,
+}
+
+impl From<PressureSearchArg> for PressureSearch {
+    fn from(a: PressureSearchArg) -> Self {
+        match a {
+            PressureSearchArg::Bracket => PressureSearch::Bracket,
+            PressureSearchArg::Enthalpy => PressureSearch::Enthalpy,
+        }
+    }
 }
 
 impl PrepArgs {
@@ -47,6 +70,9 @@ impl PrepArgs {
         }
         if let Some(x) = self.wall_kn_factor {
             p.contact.wall_kn_factor = x;
+        }
+        if let Some(m) = self.pressure_search {
+            p.pressure_search = m.into();
         }
     }
 }

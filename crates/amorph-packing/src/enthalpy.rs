@@ -1,0 +1,235 @@
+//! Preparation at a target pressure by one minimisation of the enthalpy (issue 8): the
+//! wall radius is one more degree of freedom and the disks follow it affinely, as in
+//! LAMMPS's `fix box/relax`.
+//!
+//! # The objective
+//!
+//! H(s, L) = E(x = (L/L₀) s; r_out = L) + P_H · π (L² − r_in²), over the reduced
+//! positions s_i and the wall radius L (positions scaled about the centre, where the
+//! central disk sits with its radius r_in fixed; L₀ is the wall radius the minimisation
+//! starts from, so s = x there). Its forces:
+//!
+//! - on s_i: −∂H/∂s_i = (L/L₀) F_i;
+//! - on L: −∂H/∂L = −[(Σ_wall |x_i| F − Σ ℓ_c F_c)/L + ∂E/∂r_out|_x] − 2π P_H L, with
+//!   Σ ℓ_c F_c the virial sum over disk–disk and disk–central-disk contacts and
+//!   ∂E/∂r_out|_x = −Σ_wall F (flat wall; [`Totals::de_dr_out_affine`]).
+//!
+//! At its minimum 2π L² P_H = Σ ℓ_c F_c + Σ_wall F (L − |x_i|): the enthalpy's pressure
+//! counts the wall contacts too, the virial pressure P = Σ ℓ_c F_c/(2A) of the target
+//! does not, and A = π(L² − r_in²) ≠ π L². The two differ by about ⟨R⟩/r_out (3 % at
+//! N = 1000, 1 % at N = 10⁴), so P_H is not the target itself: it is chosen from the
+//! state so that the minimum has the target's virial pressure,
+//! P_H = (2A P_target + Σ_wall F (L − |x_i|)) / (2π L²), from the starting state scaled
+//! to the target, and after each minimisation from its result.
+//!
+//! # The coordinate of L and its mass
+//!
+//! FIRE has unit masses, so the coordinate of the wall is u = L − L₀ itself (a length):
+//! a step of u moves the wall, and the disks next to it, by as much as a step moves a
+//! disk, and the same `max_displacement` cap (its own block of two, the second
+//! component always zero) keeps it from jumping. Its stiffness, about the affine bulk
+//! modulus times 4π, is of the order of a disk's contact stiffness times its contact
+//! number, so the stable time step is the disks' one. FIRE then drives every block,
+//! u's included, below f_tol: |∂H/∂L| < f_tol is a pressure error of f_tol/(2π L),
+//! far inside any tolerance.
+//!
+//! # The rounds
+//!
+//! One round: the enthalpy minimisation, then a relaxation at the fixed wall radius it
+//! found (disk forces (L/L₀)F_i < f_tol are not quite F_i < f_tol) and the virial
+//! pressure measured. Within `rel_tol` it is done; otherwise P_H is updated from the
+//! relaxed state (above) and another round starts from it. One round is the rule at
+//! P = 0.41 and 30 (tests/enthalpy.rs); a packing that rearranges between rounds gets
+//! up to [`MAX_ROUNDS`].
+
+use std::f64::consts::PI;
+use std::time::Instant;
+
+use amorph_contact::{Config, ContactParams, DVec2, ForceField, Totals};
+use amorph_fire::Objective;
+use rayon::prelude::*;
+
+use crate::PackingError;
+use crate::relax::{Progress, RelaxReport, minimize_on_pool, relax_field};
+use crate::search::{PackParams, PressureStep};
+
+/// Most enthalpy rounds (minimisation + relaxation at fixed r_out) of one search.
+pub const MAX_ROUNDS: usize = 8;
+
+/// Disks per parallel task of the affine map (elementwise: the result does not depend
+/// on the thread count).
+const PAR_MIN: usize = 4096;
+
+/// The enthalpy over (s, u) as a FIRE objective: `y = [s_0x, s_0y, …, u, 0]`.
+struct EnthalpyObjective<'a> {
+    ff: &'a mut ForceField,
+    r_in: f64,
+    r_out0: f64,
+    p_h: f64,
+    x: Vec<DVec2>,
+    f: Vec<DVec2>,
+}
+
+impl EnthalpyObjective<'_> {
+    fn n(&self) -> usize {
+        self.x.len()
+    }
+}
+
+impl Objective for EnthalpyObjective<'_> {
+    fn block(&self) -> usize {
+        2
+    }
+    fn evaluate(&mut self, y: &[f64], forces: &mut [f64]) -> f64 {
+        let n = self.n();
+        let l = self.r_out0 + y[2 * n];
+        let lam = l / self.r_out0;
+        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
+        self.x
+            .par_iter_mut()
+            .with_min_len(PAR_MIN)
+            .zip(s.par_iter())
+            .for_each(|(x, s)| *x = *s * lam);
+        self.ff.move_wall(l);
+        let t = self.ff.compute(&self.x, &mut self.f);
+        let (fs, fl) = forces.split_at_mut(2 * n);
+        let fs: &mut [DVec2] = bytemuck::cast_slice_mut(fs);
+        fs.par_iter_mut()
+            .with_min_len(PAR_MIN)
+            .zip(self.f.par_iter())
+            .for_each(|(a, f)| *a = *f * lam);
+        fl[0] = -(t.de_dr_out_affine(l) + 2.0 * PI * self.p_h * l);
+        fl[1] = 0.0;
+        t.energy + self.p_h * PI * (l * l - self.r_in * self.r_in)
+    }
+}
+
+/// The enthalpy H = E + p π (r_out² − r_in²) of `cfg` and its derivative dH/dr_out with
+/// every disk position scaled with the wall about the centre (reduced coordinates and
+/// r_in fixed): what the enthalpy minimisation uses as the force on the wall radius
+/// (with the opposite sign). For tests and diagnostics.
+pub fn enthalpy(cfg: &Config, contact: ContactParams, p: f64) -> Result<(f64, f64), PackingError> {
+    let mut ff = ForceField::new(cfg, contact)?;
+    let mut f = vec![DVec2::ZERO; cfg.n()];
+    let t = ff.compute(&cfg.pos, &mut f);
+    amorph_contact::check_finite_forces(cfg, &f)?;
+    let l = cfg.r_out;
+    Ok((
+        t.energy + p * cfg.area(),
+        t.de_dr_out_affine(l) + 2.0 * PI * p * l,
+    ))
+}
+
+/// The wall contacts' share of the enthalpy's pressure (times 2π L²): −L dE/dL − virial
+/// = −Σ_wall |x_i| F − L ∂E/∂r_out|_x, which is Σ_wall F (L − |x_i|) for a flat wall.
+fn wall_share(t: &Totals, l: f64) -> f64 {
+    -l * t.de_dr_out_affine(l) - t.virial
+}
+
+fn totals(ff: &mut ForceField, cfg: &Config) -> Totals {
+    let mut f = vec![DVec2::ZERO; cfg.n()];
+    ff.compute(&cfg.pos, &mut f)
+}
+
+/// The enthalpy route of the pressure search (module docs): rounds of one enthalpy
+/// minimisation and one relaxation at fixed r_out, until |P − target| ≤ rel_tol·target.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn enthalpy_search(
+    cfg: &mut Config,
+    ff: &mut ForceField,
+    params: &PackParams,
+    target: f64,
+    rel_tol: f64,
+    relaxations: &mut Vec<RelaxReport>,
+    search: &mut Vec<PressureStep>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(), PackingError> {
+    let t = totals(ff, cfg);
+    let area = cfg.area();
+    let mut p = t.virial / (2.0 * area);
+    search.push(PressureStep {
+        r_out: cfg.r_out,
+        phi: cfg.phi(),
+        pressure: p,
+        fire_steps: relaxations.last().map_or(0, RelaxReport::steps),
+    });
+    if (p - target).abs() <= rel_tol * target {
+        return Ok(());
+    }
+    // the wall's share relative to the virial at the start, scaled to the target (both
+    // are proportional to the contact forces); none for an unjammed start (a second
+    // round corrects it)
+    let share = if t.virial > 0.0 {
+        wall_share(&t, cfg.r_out) / t.virial
+    } else {
+        0.0
+    };
+    let l = cfg.r_out;
+    let mut p_h = 2.0 * area * target * (1.0 + share) / (2.0 * PI * l * l);
+    let n = cfg.n();
+    for round in 1..=MAX_ROUNDS {
+        let t0 = Instant::now();
+        let builds0 = ff.neighbour_list().builds();
+        let stage = format!("enthalpy {round}");
+        let r_out0 = cfg.r_out;
+        let mut y: Vec<f64> = Vec::with_capacity(2 * n + 2);
+        y.extend_from_slice(bytemuck::cast_slice(&cfg.pos));
+        y.extend_from_slice(&[0.0, 0.0]);
+        let mut obj = EnthalpyObjective {
+            ff: &mut *ff,
+            r_in: cfg.r_in,
+            r_out0,
+            p_h,
+            x: vec![DVec2::ZERO; n],
+            f: vec![DVec2::ZERO; n],
+        };
+        let rep = minimize_on_pool(&mut obj, &mut y, &params.fire, &stage, progress)?;
+        let l = r_out0 + y[2 * n];
+        let lam = l / r_out0;
+        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
+        for (x, s) in cfg.pos.iter_mut().zip(s) {
+            *x = *s * lam;
+        }
+        cfg.r_out = l;
+        cfg.validate()?;
+        ff.move_wall(l);
+        relaxations.push(RelaxReport {
+            fire: Some(rep),
+            dem: None,
+            list_builds: ff.neighbour_list().builds() - builds0,
+            seconds: t0.elapsed().as_secs_f64(),
+        });
+        let fixed = relax_field(
+            ff,
+            cfg,
+            &params.fire,
+            &format!("{stage} fixed r_out"),
+            progress,
+        )?;
+        let steps = relaxations.last().map_or(0, RelaxReport::steps) + fixed.steps();
+        relaxations.push(fixed);
+        let t = totals(ff, cfg);
+        let area = cfg.area();
+        p = t.virial / (2.0 * area);
+        search.push(PressureStep {
+            r_out: l,
+            phi: cfg.phi(),
+            pressure: p,
+            fire_steps: steps,
+        });
+        if (p - target).abs() <= rel_tol * target {
+            return Ok(());
+        }
+        // the enthalpy's pressure that has the target's virial pressure at this state
+        p_h = (2.0 * area * target + wall_share(&t, l)) / (2.0 * PI * l * l);
+    }
+    Err(PackingError::PressureSearch {
+        iterations: relaxations.len(),
+        reason: format!(
+            "{MAX_ROUNDS} enthalpy minimisations did not land within the tolerance (the packing rearranges between them)"
+        ),
+        last_p: p,
+        last_r_out: cfg.r_out,
+        target,
+    })
+}
