@@ -179,6 +179,8 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
         p: 0.41,
         rel_tol: 0.01,
     };
+    // as its recorded runs were prepared (and their checkpoints resume)
+    params.pack.pressure_search = amorph_packing::PressureSearch::Bracket;
     let dir = out_dir().join(format!("cycle-n{n}-seed{}", args.seed));
     eprintln!(
         "xtask cycle: N = {n}, P = 0.41, ε = 5, 10, 15, 25 % → {}",
@@ -337,6 +339,8 @@ pub fn elastic(args: &PaperArgs) -> anyhow::Result<()> {
         p: 30.0,
         rel_tol: 0.01,
     };
+    // as its recorded runs were prepared (and their checkpoints resume)
+    params.pack.pressure_search = amorph_packing::PressureSearch::Bracket;
     params.inflations = vec![0.25];
     let dir = out_dir().join(format!("elastic-n{n}-seed{}", args.seed));
     eprintln!(
@@ -436,6 +440,8 @@ pub fn dissipation(args: &PaperArgs) -> anyhow::Result<()> {
                 p: 0.41,
                 rel_tol: 0.01,
             };
+            // as its recorded runs were prepared (and their checkpoints resume)
+            params.pack.pressure_search = amorph_packing::PressureSearch::Bracket;
             params.inflations = vec![0.15];
             let dir = out_dir().join(format!("dissipation-g{gi}-n{n}-seed{}", params.pack.seed));
             eprintln!(

@@ -14,7 +14,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use amorph_cycle::{CycleParams, CycleResults, run_cycle};
-use amorph_packing::{Anneal, DemParams, DemRelax, Dynamics, Handoff, PackParams, Route, Target};
+use amorph_packing::{
+    Anneal, DemParams, DemRelax, Dynamics, Handoff, PackParams, PressureSearch, Route, Target,
+};
 use anyhow::Context;
 
 /// Arguments of `cargo xtask protocol`.
@@ -291,6 +293,9 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 p: args.pressure,
                 rel_tol: 0.01,
             },
+            // the study's recorded results (docs/results.md) and its shared prepared
+            // checkpoints were made by the bracket: keep it, so they resume and reproduce
+            pressure_search: PressureSearch::Bracket,
             ..PackParams::default()
         };
         args.apply_prep(&mut pack);

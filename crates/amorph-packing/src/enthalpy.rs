@@ -14,9 +14,10 @@
 //!   Σ ℓ_c F_c the virial sum over disk–disk and disk–central-disk contacts and
 //!   ∂E/∂r_out|_x = −Σ_wall F (flat wall; [`Totals::de_dr_out_affine`]).
 //!
-//! At its minimum 2π L² P_H = Σ ℓ_c F_c + Σ_wall F (L − |x_i|): the enthalpy's pressure
-//! counts the wall contacts too, the virial pressure P = Σ ℓ_c F_c/(2A) of the target
-//! does not, and A = π(L² − r_in²) ≠ π L². The two differ by about ⟨R⟩/r_out (3 % at
+//! At its minimum 2π L² P_H = Σ ℓ_c F_c + Σ_wall F (L − |x_i|), which with the disks in
+//! equilibrium (Σ ℓ_c F_c = Σ_wall |x_i| F) is P_H = Σ_wall F/(2π L): the enthalpy's
+//! pressure is the wall pressure. The virial pressure P = Σ ℓ_c F_c/(2A) of the target
+//! is not, and A = π(L² − r_in²) ≠ π L². The two differ by about ⟨R⟩/r_out (3 % at
 //! N = 1000, 1 % at N = 10⁴), so P_H is not the target itself: it is chosen from the
 //! state so that the minimum has the target's virial pressure,
 //! P_H = (2A P_target + Σ_wall F (L − |x_i|)) / (2π L²), from the starting state scaled

@@ -32,7 +32,7 @@ pub enum Target {
 #[serde(deny_unknown_fields)]
 pub enum Route {
     /// Random placement at the target's radius (or at `phi_start` for a pressure target),
-    /// one relaxation, then the pressure search (affine rescaling, FIRE).
+    /// one relaxation, then the pressure search ([`PressureSearch`]).
     #[default]
     Random,
     /// Athermal quasi-static compression, as the research line's LAMMPS inputs prepare:
@@ -56,12 +56,13 @@ pub enum PressureSearch {
     /// A bracket of full FIRE relaxations at fixed wall radii, with affine rescaling
     /// between them and a secant on P^{2/3} (the original method; what parameters written
     /// without this field used).
-    #[default]
     Bracket,
     /// One FIRE minimisation of the enthalpy E + P π (r_out² − r_in²) with r_out as one
     /// more degree of freedom (the disks follow it affinely), then a relaxation at the
     /// fixed r_out it found, repeated with a corrected P only if the virial pressure is
-    /// off by more than the tolerance (crate::enthalpy). Faster: docs/performance.md.
+    /// off by more than the tolerance (crate::enthalpy). The default: fewer force
+    /// evaluations for the same tolerance (docs/performance.md).
+    #[default]
     Enthalpy,
 }
 
@@ -134,7 +135,7 @@ pub struct PackParams {
     /// Annealing cycles after the preparation (default none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub anneal: Option<Anneal>,
-    /// How a pressure target is met (default [`PressureSearch::Bracket`]; parameters
+    /// How a pressure target is met (default [`PressureSearch::Enthalpy`]; parameters
     /// written without this field read as [`PressureSearch::Bracket`], the method that
     /// made them, and the bracket writes no key, so their bytes are unchanged).
     #[serde(

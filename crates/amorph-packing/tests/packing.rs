@@ -3,7 +3,9 @@
 
 use amorph_contact::{Config, observe};
 use amorph_fire::{FireError, FireParams};
-use amorph_packing::{PackParams, Packing, PackingError, Target, pack, random_placement};
+use amorph_packing::{
+    PackParams, Packing, PackingError, PressureSearch, Target, pack, random_placement,
+};
 
 const R1: f64 = 0.45;
 const R2: f64 = 0.65;
@@ -179,7 +181,7 @@ fn non_convergence_is_reported_with_f_max() {
 /// O(⟨R⟩/r_out) correction (measured: 0.027–0.042 for N = 500–1000, matching ⟨R⟩/r_out
 /// to 5 %). The bound used: ρ̄ ∈ [R1 − 0.02, R2 + 0.001] (δ ≲ 4·10⁻³ at P = 30; the
 /// residual F_max < 10⁻⁶ changes ρ̄ by far less than 10⁻³).
-fn check_pressure(pk: &Packing, p: f64, rel_tol: f64) {
+fn check_pressure(pk: &Packing, method: PressureSearch, p: f64, rel_tol: f64) {
     let obs = &pk.observables;
     assert!(
         (obs.pressure - p).abs() <= rel_tol * p,
@@ -193,7 +195,13 @@ fn check_pressure(pk: &Packing, p: f64, rel_tol: f64) {
         .last()
         .expect("a pressure search records its steps");
     assert_eq!(last.r_out, pk.config.r_out);
-    assert_eq!(pk.search.len(), pk.relaxations.len());
+    // the bracket: one relaxation per step (the first is the initial one); the enthalpy
+    // route: a minimisation and a relaxation at fixed r_out per step after the start
+    let per_step = match method {
+        PressureSearch::Bracket => pk.search.len(),
+        PressureSearch::Enthalpy => 1 + 2 * (pk.search.len() - 1),
+    };
+    assert_eq!(per_step, pk.relaxations.len());
     let (r_in, r_out) = (pk.config.r_in, pk.config.r_out);
     let rho = r_out * (1.0 - (obs.pressure / obs.p_wall) * (1.0 - (r_in / r_out).powi(2)));
     assert!(
@@ -211,40 +219,48 @@ fn check_pressure(pk: &Packing, p: f64, rel_tol: f64) {
     );
 }
 
+const METHODS: [PressureSearch; 2] = [PressureSearch::Bracket, PressureSearch::Enthalpy];
+
 #[test]
 fn pressure_search_reaches_p30() {
-    let params = PackParams {
-        n: 800,
-        seed: 1,
-        target: Target::Pressure {
-            p: 30.0,
-            rel_tol: 0.01,
-        },
-        ..PackParams::default()
-    };
-    let pk = pack_ok(&params);
-    check_pressure(&pk, 30.0, 0.01);
+    for pressure_search in METHODS {
+        let params = PackParams {
+            n: 800,
+            seed: 1,
+            target: Target::Pressure {
+                p: 30.0,
+                rel_tol: 0.01,
+            },
+            pressure_search,
+            ..PackParams::default()
+        };
+        let pk = pack_ok(&params);
+        check_pressure(&pk, pressure_search, 30.0, 0.01);
+    }
 }
 
 #[test]
 fn pressure_search_reaches_p2_near_jamming() {
-    let params = PackParams {
-        n: 800,
-        seed: 2,
-        target: Target::Pressure {
-            p: 2.0,
-            rel_tol: 0.01,
-        },
-        ..PackParams::default()
-    };
-    let pk = pack_ok(&params);
-    check_pressure(&pk, 2.0, 0.01);
-    // closer to jamming than P = 30 from the same start: a lower Φ
-    assert!(
-        pk.config.phi() < params.phi_start,
-        "Φ = {}",
-        pk.config.phi()
-    );
+    for pressure_search in METHODS {
+        let params = PackParams {
+            n: 800,
+            seed: 2,
+            target: Target::Pressure {
+                p: 2.0,
+                rel_tol: 0.01,
+            },
+            pressure_search,
+            ..PackParams::default()
+        };
+        let pk = pack_ok(&params);
+        check_pressure(&pk, pressure_search, 2.0, 0.01);
+        // closer to jamming than P = 30 from the same start: a lower Φ
+        assert!(
+            pk.config.phi() < params.phi_start,
+            "Φ = {}",
+            pk.config.phi()
+        );
+    }
 }
 
 // ---------------------------------------------------------------- determinism
