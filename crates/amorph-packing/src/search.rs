@@ -32,7 +32,7 @@ pub enum Target {
 #[serde(deny_unknown_fields)]
 pub enum Route {
     /// Random placement at the target's radius (or at `phi_start` for a pressure target),
-    /// one relaxation, then the pressure search (affine rescaling, FIRE).
+    /// one relaxation, then the pressure search ([`PressureSearch`]).
     #[default]
     Random,
     /// Athermal quasi-static compression, as the research line's LAMMPS inputs prepare:
@@ -48,6 +48,32 @@ pub enum Route {
         /// Packing fraction of the random placement, below jamming (e.g. 0.80).
         phi_dilute: f64,
     },
+}
+
+/// How the pressure search changes the wall radius (physics.md §3, step 2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PressureSearch {
+    /// A bracket of full FIRE relaxations at fixed wall radii, with affine rescaling
+    /// between them and a secant on P^{2/3} (the original method; what parameters written
+    /// without this field used).
+    Bracket,
+    /// One FIRE minimisation of the enthalpy E + P π (r_out² − r_in²) with r_out as one
+    /// more degree of freedom (the disks follow it affinely), then a relaxation at the
+    /// fixed r_out it found, repeated with a corrected P only if the virial pressure is
+    /// off by more than the tolerance (crate::enthalpy). The default: fewer force
+    /// evaluations for the same tolerance (docs/performance.md).
+    #[default]
+    Enthalpy,
+}
+
+impl PressureSearch {
+    // parameters written before the enthalpy route existed were made by the bracket
+    fn legacy() -> Self {
+        PressureSearch::Bracket
+    }
+    fn is_legacy(&self) -> bool {
+        *self == PressureSearch::Bracket
+    }
 }
 
 /// Annealing after the preparation: `cycles` inflation cycles of the central disk by
@@ -109,6 +135,14 @@ pub struct PackParams {
     /// Annealing cycles after the preparation (default none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub anneal: Option<Anneal>,
+    /// How a pressure target is met (default [`PressureSearch::Enthalpy`]; parameters
+    /// written without this field read as [`PressureSearch::Bracket`], the method that
+    /// made them, and the bracket writes no key, so their bytes are unchanged).
+    #[serde(
+        default = "PressureSearch::legacy",
+        skip_serializing_if = "PressureSearch::is_legacy"
+    )]
+    pub pressure_search: PressureSearch,
 }
 
 // parameters written before routes and annealing existed keep their bytes (and the
@@ -135,6 +169,7 @@ impl Default for PackParams {
             dynamics: Dynamics::Fire,
             route: Route::Random,
             anneal: None,
+            pressure_search: PressureSearch::default(),
         }
     }
 }
@@ -495,7 +530,8 @@ pub fn pack(
     })
 }
 
-/// For a pressure target, the pressure search from `cfg` (nothing otherwise).
+/// For a pressure target, the pressure search from `cfg` by the method of
+/// `params.pressure_search` (nothing otherwise).
 fn meet_pressure(
     cfg: &mut Config,
     params: &PackParams,
@@ -505,7 +541,11 @@ fn meet_pressure(
 ) -> Result<(), PackingError> {
     if let Target::Pressure { p, rel_tol } = params.target {
         let mut ff = ForceField::new(cfg, params.contact)?;
-        pressure_search(
+        let method = match params.pressure_search {
+            PressureSearch::Bracket => pressure_search,
+            PressureSearch::Enthalpy => crate::enthalpy::enthalpy_search,
+        };
+        method(
             cfg,
             &mut ff,
             params,
