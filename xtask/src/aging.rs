@@ -14,7 +14,7 @@
 use std::fmt::Write as _;
 
 use amorph_cycle::{CycleParams, CycleRecord, CycleResults, run_cycle};
-use amorph_packing::{PackParams, Target};
+use amorph_packing::{PackParams, PressureSearch, Target};
 use anyhow::Context;
 
 use crate::plot::{Panel, Series, plot_panels};
@@ -97,6 +97,8 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
                     p: args.pressure,
                     rel_tol: 0.01,
                 },
+                // the study's recorded runs and checkpoints were made by the bracket
+                pressure_search: PressureSearch::Bracket,
                 ..PackParams::default()
             },
             inflations: vec![args.inflation],
