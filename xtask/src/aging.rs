@@ -46,8 +46,43 @@ pub struct AgingArgs {
     report: bool,
 }
 
-/// A cycle is reversible when its loss is below this (percent of E_b) and nothing moved.
-const REVERSIBLE_PERCENT: f64 = 1e-9;
+/// Two relaxed energies are the same state's when they differ by less than this fraction
+/// of E_b: FIRE stops at F_max < 10⁻⁶, which leaves each minimum's energy uncertain by
+/// about N f_tol²/k_eff, of order 10⁻⁷ E_b at N = 3000 near jamming.
+const SAME_ENERGY: f64 = 1e-6;
+
+/// One cycle as the limit-cycle test sees it: E_start, E_f, the rearranged fraction.
+type CycleStates = (f64, f64, f64);
+
+/// The cycle from which a seed's cycles repeat with period 1 (E_f = E_start, nothing
+/// moved by more than 0.1 R1) or 2 (E_f of cycle c = E_start of cycle c − 1, i.e. E_f of
+/// cycle c − 2) to the end of the run, energies compared to [`SAME_ENERGY`] E_b:
+/// `(period, first cycle)`, for a repetition over at least three cycles.
+fn limit_cycle(cycles: &[CycleStates], e_b: f64) -> Option<(usize, usize)> {
+    let tol = SAME_ENERGY * e_b.abs();
+    let same = |a: f64, b: f64| (a - b).abs() < tol;
+    let p1 = |k: usize| same(cycles[k].1, cycles[k].0) && cycles[k].2 == 0.0;
+    let p2 = |k: usize| k >= 1 && same(cycles[k].1, cycles[k - 1].0);
+    let m = cycles.len();
+    for (period, holds) in [
+        (1, &p1 as &dyn Fn(usize) -> bool),
+        (2, &p2 as &dyn Fn(usize) -> bool),
+    ] {
+        // the earliest k from which every later cycle satisfies it
+        let mut first = None;
+        for k in (0..m).rev() {
+            if holds(k) {
+                first = Some(k);
+            } else {
+                break;
+            }
+        }
+        if let Some(k) = first.filter(|k| m - k >= 3) {
+            return Some((period, k + 1));
+        }
+    }
+    None
+}
 
 /// Least-squares line y = c0 + c1 x, with the standard error of the slope and the RMS
 /// residual.
@@ -166,12 +201,24 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
         }
     }
     let s = per_seed.len();
+    let limits: Vec<Option<(usize, usize)>> = per_seed
+        .iter()
+        .map(|(_, r, _)| {
+            let states: Vec<CycleStates> = r[..m]
+                .iter()
+                .map(|c| (c.e_start, c.row.e_f, c.rearranged_fraction))
+                .collect();
+            limit_cycle(&states, r[0].row.e_b)
+        })
+        .collect();
     let mut md = format!(
         "# Aging: {m} cycles at ε = {} (N = {n}, P = {}, FIRE), {s} seeds\n\n\
          ΔE_c = 100 (E_start − E_f)/E_b is the energy cycle c dissipates, as a percentage of the \
-         prepared packing's E_b; mean ± standard error over seeds. A cycle is reversible when \
-         |ΔE_c| < {REVERSIBLE_PERCENT:e} % and no disk moved by more than 0.1 R1.\n\n\
-         | cycle | ΔE_c % | cumulative ΔE % | ΔP_c % | rearranged fraction | reversible |\n|---|---|---|---|---|---|\n",
+         prepared packing's E_b; mean ± standard error over seeds. A seed is in a *limit cycle* \
+         from the cycle where its states start to repeat until the end of the run (at least three cycles): period 1 \
+         (E_f = E_start and no disk moved by more than 0.1 R1) or period 2 (E_f of cycle c equals \
+         E_f of cycle c − 2), energies equal to {SAME_ENERGY:e} E_b (the minimiser's precision).\n\n\
+         | cycle | ΔE_c % | cumulative ΔE % | ΔP_c % | rearranged fraction | seeds in a limit cycle |\n|---|---|---|---|---|---|\n",
         args.inflation, args.pressure
     );
     let (mut cs, mut means, mut ses) = (Vec::new(), Vec::new(), Vec::new());
@@ -184,12 +231,9 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
         let cum = col(&|r| r.cumulative_delta_e_percent);
         let dp = col(&|r| r.row.delta_p_percent);
         let rf = col(&|r| r.rearranged_fraction);
-        let reversible = per_seed
+        let reversible = limits
             .iter()
-            .filter(|(_, r, _)| {
-                r[c].delta_e_percent_of_e_b.abs() < REVERSIBLE_PERCENT
-                    && r[c].rearranged_fraction == 0.0
-            })
+            .filter(|l| l.is_some_and(|(_, from)| c + 1 >= from))
             .count();
         let f = |v: &[f64], p: usize| {
             let (mm, se, _) = mean_se(v);
@@ -211,20 +255,55 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
         rev_frac.push(reversible as f64 / s as f64);
     }
 
-    // fits to the mean loss of cycles ≥ 2 where it is positive
-    let pts: Vec<(f64, f64)> = cs
+    // per seed: its limit cycle
+    md.push_str("\nPer seed: ");
+    let words: Vec<String> = per_seed
         .iter()
-        .zip(&means)
-        .skip(1)
-        .filter(|(_, m)| **m > 0.0)
-        .map(|(c, m)| (*c, *m))
+        .zip(&limits)
+        .map(|((seed, r, _), l)| {
+            let cum = r[m - 1].cumulative_delta_e_percent;
+            match l {
+                Some((p, from)) => {
+                    format!("seed {seed} period {p} from cycle {from} (cumulative ΔE {cum:.2} %)")
+                }
+                None => format!("seed {seed} no limit cycle within {m} (cumulative ΔE {cum:.2} %)"),
+            }
+        })
         .collect();
+    md.push_str(&words.join("; "));
+    md.push_str(".\n");
+
+    // the decay: cycles 2… up to the last one before the mean loss is first ≤ 0; the
+    // plateau: every seed's ΔE_c after it, pooled
+    let end = (1..m).find(|&k| means[k] <= 0.0).unwrap_or(m);
+    let pts: Vec<(f64, f64)> = (1..end).map(|k| (cs[k], means[k])).collect();
+    if end < m {
+        let tail: Vec<f64> = per_seed
+            .iter()
+            .flat_map(|(_, r, _)| r[end..m].iter().map(|x| x.delta_e_percent_of_e_b))
+            .collect();
+        let (tm, tse, tn) = mean_se(&tail);
+        let rms = (tail.iter().map(|x| x * x).sum::<f64>() / tail.len() as f64).sqrt();
+        let _ = writeln!(
+            md,
+            "\n**Plateau** (cycles {}–{m}, every seed): mean ΔE_c = {tm:.2e} ± {tse:.1e} % ({tn} values), RMS {rms:.2e} %: the loss per cycle has stopped decaying and fluctuates about {} zero.",
+            end + 1,
+            if tm.abs() < 2.0 * tse {
+                "(within 2 standard errors)"
+            } else {
+                "a value away from"
+            }
+        );
+    }
     let ly: Vec<f64> = pts.iter().map(|p| p.1.ln()).collect();
     let lc: Vec<f64> = pts.iter().map(|p| p.0.ln()).collect();
     let cc: Vec<f64> = pts.iter().map(|p| p.0).collect();
     let power = line_fit(&lc, &ly);
     let expo = line_fit(&cc, &ly);
-    md.push_str("\n**Fits to the mean ΔE_c of cycles 2…M** (least squares in ln ΔE_c):\n\n");
+    let _ = writeln!(
+        md,
+        "\n**Fits to the mean ΔE_c of cycles 2–{end}** (the decay, before the mean first falls to zero or below; least squares in ln ΔE_c):\n"
+    );
     match (power, expo) {
         (Some((a0, a1, se, rms_p)), Some((b0, b1, bse, rms_e))) => {
             let _ = writeln!(
@@ -250,7 +329,7 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
             );
         }
         _ => md.push_str(
-            "- too few cycles with a positive mean loss to fit (the seeds have become reversible)\n",
+            "- fewer than three cycles in the decay: nothing to fit (the loss per cycle reaches its plateau at once)\n",
         ),
     }
     let stem = out.join(&name);
@@ -273,12 +352,14 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
         }
         a
     };
+    // the fits are drawn over the decay they were fitted to
+    let fx: Vec<f64> = pts.iter().map(|p| p.0.log10()).collect();
     let mut lines = Vec::new();
     if let Some((a0, a1, _, _)) = power {
         lines.push(Series::new(
             format!("power law, α = {:.2}", -a1),
-            lx.clone(),
-            lx.iter()
+            fx.clone(),
+            fx.iter()
                 .map(|x| (a0 + a1 * x * std::f64::consts::LN_10) / std::f64::consts::LN_10)
                 .collect(),
         ));
@@ -286,8 +367,8 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
     if let Some((b0, b1, _, _)) = expo {
         lines.push(Series::new(
             format!("exponential, τ = {:.1}", -1.0 / b1),
-            lx.clone(),
-            lx.iter()
+            fx.clone(),
+            fx.iter()
                 .map(|x| (b0 + b1 * 10f64.powf(*x)) / std::f64::consts::LN_10)
                 .collect(),
         ));
@@ -304,14 +385,28 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
             lines,
         },
         Panel {
-            title: "seeds in a reversible cycle".into(),
+            title: "ΔE per cycle (linear: the plateau's sign)".into(),
+            x_label: "cycle".into(),
+            y_label: "⟨ΔE_c⟩ (% of E_b)".into(),
+            points: vec![Series::with_err(
+                format!("{s} seeds"),
+                cs.clone(),
+                means.clone(),
+                ses.iter()
+                    .map(|e| if e.is_finite() { *e } else { 0.0 })
+                    .collect(),
+            )],
+            lines: vec![],
+        },
+        Panel {
+            title: "seeds in a limit cycle".into(),
             x_label: "cycle".into(),
             y_label: "fraction of seeds".into(),
-            points: vec![Series::new("reversible", cs.clone(), rev_frac)],
+            points: vec![Series::new("period 1 or 2", cs.clone(), rev_frac)],
             lines: vec![],
         },
     ];
-    plot_panels(&stem, &panels, 2)?;
+    plot_panels(&stem, &panels, 3)?;
     println!("{md}");
     println!(
         "wrote {0}.md, {0}-runs.csv, {0}.{{svg,png}}",
@@ -322,7 +417,44 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::line_fit;
+    use super::{CycleStates, limit_cycle, line_fit};
+
+    fn recs(e: &[f64], moved: &[f64]) -> Vec<CycleStates> {
+        (0..e.len() - 1)
+            .map(|k| (e[k], e[k + 1], moved[k]))
+            .collect()
+    }
+
+    #[test]
+    fn limit_cycles_of_period_one_and_two_are_found_where_they_start() {
+        // decays, then repeats exactly (within the minimiser's precision)
+        let e = [1.0, 0.9, 0.85, 0.84, 0.84 + 1e-8, 0.84, 0.84];
+        assert_eq!(
+            limit_cycle(&recs(&e, &[0.1, 0.05, 0.01, 0.0, 0.0, 0.0]), 1.0),
+            Some((1, 4))
+        );
+        // a disk that moved breaks period 1
+        let e1 = [1.0, 0.9, 0.85, 0.84, 0.84, 0.84, 0.84];
+        assert_eq!(
+            limit_cycle(&recs(&e1, &[0.1, 0.05, 0.01, 0.0, 0.0, 0.2]), 1.0),
+            None
+        );
+        assert_eq!(
+            limit_cycle(&recs(&e1, &[0.1, 0.05, 0.01, 0.0, 0.0, 0.0]), 1.0),
+            Some((1, 4))
+        );
+        // two repeating cycles at the end are not yet a limit cycle
+        assert_eq!(
+            limit_cycle(&recs(&e1[..6], &[0.1, 0.05, 0.01, 0.0, 0.0]), 1.0),
+            None
+        );
+        // alternates between two states: the return is first seen in cycle 4
+        let e2 = [1.0, 0.9, 0.8, 0.81, 0.8, 0.81, 0.8];
+        assert_eq!(limit_cycle(&recs(&e2, &[0.0; 6]), 1.0), Some((2, 4)));
+        // still decaying at the end: none
+        let e3 = [1.0, 0.9, 0.8, 0.7, 0.6];
+        assert_eq!(limit_cycle(&recs(&e3, &[0.0; 4]), 1.0), None);
+    }
 
     #[test]
     fn line_fit_recovers_a_power_law_exponent() {

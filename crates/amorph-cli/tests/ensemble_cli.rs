@@ -192,7 +192,7 @@ fn plan_refuses_another_spec_and_bad_specs_say_what_is_wrong() {
             format!("{TINY}pressure_tolerance = 0.1\n"),
             "pressure_tolerance",
         ),
-        (format!("{TINY}cycles = 20\n"), "multi-cycle runs"),
+        (format!("{TINY}cycles = 0\n"), "cycles = 0: give the number"),
         (
             format!("{TINY}[base.pack]\nseed = 4\n"),
             "[base] sets pack.seed",
