@@ -286,12 +286,12 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
         let rms = (tail.iter().map(|x| x * x).sum::<f64>() / tail.len() as f64).sqrt();
         let _ = writeln!(
             md,
-            "\n**Plateau** (cycles {}–{m}, every seed): mean ΔE_c = {tm:.2e} ± {tse:.1e} % ({tn} values), RMS {rms:.2e} %: the loss per cycle has stopped decaying and fluctuates about {} zero.",
+            "\n**Plateau** (cycles {}–{m}, every seed): mean ΔE_c = {tm:.2e} ± {tse:.1e} % ({tn} values), RMS {rms:.2e} %: the loss per cycle has stopped decaying and fluctuates {}.",
             end + 1,
             if tm.abs() < 2.0 * tse {
-                "(within 2 standard errors)"
+                "about zero (within 2 standard errors)"
             } else {
-                "a value away from"
+                "about a value more than 2 standard errors from zero"
             }
         );
     }

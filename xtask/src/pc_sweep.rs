@@ -315,7 +315,7 @@ fn tabulate(ens: &Ensemble, n: usize, args: &PcSweepArgs) -> anyhow::Result<()> 
                 if wh < spacing {
                     "sharp at this resolution"
                 } else {
-                    "resolved as gradual over the grid, not sharp"
+                    "not shown to be sharp (the width's 84th percentile exceeds the widest grid step)"
                 }
             );
         }
