@@ -221,16 +221,12 @@ struct RunRow {
 /// A run whose rearranged fraction exceeds this has a system-spanning rearrangement.
 const SPANNING: f64 = 0.5;
 
-fn fraction_rearranged(dir: &Path, eps: f64, r1: f64) -> anyhow::Result<f64> {
+/// The fraction of disks with |X_f − X_b| > 0.1 R1 (`amorph_cycle::rearranged_fraction`)
+/// between a run's stored prepared and final configurations.
+fn fraction_rearranged(dir: &Path, eps: f64) -> anyhow::Result<f64> {
     let b = amorph_io::read_config(&dir.join("configs/prepared.cbor"))?.config;
     let f = amorph_io::read_config(&dir.join(format!("configs/eps-{eps:.4}-final.cbor")))?.config;
-    let moved = b
-        .pos
-        .iter()
-        .zip(&f.pos)
-        .filter(|(a, c)| (**a - **c).length() > 0.1 * r1)
-        .count();
-    Ok(moved as f64 / b.n() as f64)
+    Ok(amorph_cycle::rearranged_fraction(&b, &f))
 }
 
 pub(crate) fn mean_se(v: &[f64]) -> (f64, f64, usize) {
@@ -383,7 +379,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                     kappa_o: r.kappa_o,
                     chi2_dof: r.chi2_dof,
                     ratio: r.ratio,
-                    rearranged: fraction_rearranged(&dir, r.inflation, pack.radii.0)
+                    rearranged: fraction_rearranged(&dir, r.inflation)
                         .with_context(|| format!("{} seed {seed}", g.name))?,
                     dem_steps: r.dem_steps.iter().sum(),
                     fire_steps: r.fire_steps.iter().sum(),

@@ -235,6 +235,28 @@ pub struct CycleAnalysis {
     pub fit_curves: FitCurves,
 }
 
+impl CycleAnalysis {
+    /// Write the profiles of both legs and the fit curves under `dir/profiles/` as
+    /// `TAG-inflation.csv`, `TAG-deflation.csv` and `TAG-fit.csv` (the run directory's
+    /// layout, shared by `amorph cycle` and `amorph analyze`).
+    pub fn write_profiles(&self, dir: &std::path::Path, tag: &str) -> Result<(), CycleError> {
+        let profiles = dir.join("profiles");
+        crate::io::write_profile_csv(
+            &profiles.join(format!("{tag}-inflation.csv")),
+            &self.inflation_profile,
+        )?;
+        crate::io::write_profile_csv(
+            &profiles.join(format!("{tag}-deflation.csv")),
+            &self.deflation_profile,
+        )?;
+        crate::io::write_fit_curves_csv(
+            &profiles.join(format!("{tag}-fit.csv")),
+            &self.fit_curves,
+        )?;
+        Ok(())
+    }
+}
+
 /// Analyse one cycle of inflation `eps`: the prepared (X_b), inflated (X_1) and final
 /// (X_f) relaxed states, the two legs' relaxations, profiles in bins of `bin_width`, fits
 /// with `fit_options`. Fit failures are recorded in the row ([`LegFit::error`]) with NaN

@@ -687,7 +687,7 @@ pub fn analyse_deck(dir: &Path, out: &Path) -> Result<CycleResults, HandoffError
         params: deck.cycle_params(radii),
         prepared: observed[0].0.clone(),
         area: x_b.area(),
-        rows: vec![analysis.row],
+        rows: vec![analysis.row.clone()],
         per_cycle: Vec::new(),
     };
     let tag = stage_tag(eps);
@@ -696,19 +696,7 @@ pub fn analyse_deck(dir: &Path, out: &Path) -> Result<CycleResults, HandoffError
             HandoffError::Directory(format!("cannot create {}: {e}", out.join(sub).display()))
         })?;
     }
-    let profiles = out.join("profiles");
-    io::write_profile_csv(
-        &profiles.join(format!("{tag}-inflation.csv")),
-        &analysis.inflation_profile,
-    )?;
-    io::write_profile_csv(
-        &profiles.join(format!("{tag}-deflation.csv")),
-        &analysis.deflation_profile,
-    )?;
-    io::write_fit_curves_csv(
-        &profiles.join(format!("{tag}-fit.csv")),
-        &analysis.fit_curves,
-    )?;
+    analysis.write_profiles(out, &tag)?;
     for ((s, _), name) in states.iter().zip([
         "prepared".to_string(),
         format!("{tag}-inflated"),

@@ -610,19 +610,7 @@ pub fn run_cycle(
                 params.bin_width,
                 &params.fit,
             )?;
-            let profiles = dir.join("profiles");
-            io::write_profile_csv(
-                &profiles.join(format!("{tag}-inflation.csv")),
-                &analysis.inflation_profile,
-            )?;
-            io::write_profile_csv(
-                &profiles.join(format!("{tag}-deflation.csv")),
-                &analysis.deflation_profile,
-            )?;
-            io::write_fit_curves_csv(
-                &profiles.join(format!("{tag}-fit.csv")),
-                &analysis.fit_curves,
-            )?;
+            analysis.write_profiles(dir, &tag)?;
             if params.cycles > 1 {
                 per_cycle.push(CycleRecord {
                     inflation: eps,
