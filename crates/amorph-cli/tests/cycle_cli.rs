@@ -169,3 +169,99 @@ fn many_cycles_print_and_write_one_line_per_cycle() {
     assert!(String::from_utf8_lossy(&r.stderr).contains("cycles"));
     assert!(!bad.exists());
 }
+
+/// A damped relaxation is long at paper size (hours at N = 80,000), so it is
+/// snapshotted as it runs: a run killed inside one (kill -9, no chance to clean up)
+/// resumes from the snapshot, not from the stage's start, to the same results.json.
+#[test]
+fn a_damped_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
+    let d = scratch("killed-dem");
+    let args = [
+        "cycle",
+        "--n",
+        "600",
+        "--pressure",
+        "20",
+        "--inflation",
+        "0.1",
+        "--dynamics",
+        "dem",
+        "--gamma-n",
+        "300",
+        "--gamma-viscous",
+        "2",
+        "--dt",
+        "2e-4",
+        "-q",
+        "-o",
+    ];
+    let full = d.join("full");
+    let out = amorph(&[&args[..], &[full.to_str().unwrap()]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let killed = d.join("killed");
+    let partial = killed.join("checkpoints/eps-0.1000-inflated.partial.cbor");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(args)
+        .arg(&killed)
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !partial.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before its first snapshot"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !killed.join("results.json").exists() && partial.exists(),
+        "the kill did not land inside the inflation's relaxation"
+    );
+
+    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(&args[..args.len() - 2])
+        .args(["-o", killed.to_str().unwrap(), "--resume"])
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("resuming its damped relaxation at step"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(full.join("results.json")).unwrap(),
+        std::fs::read(killed.join("results.json")).unwrap(),
+        "the resumed run's results.json differs from the uninterrupted run's"
+    );
+    assert!(
+        !partial.exists(),
+        "the partial checkpoint outlived its stage"
+    );
+
+    // a bad snapshot interval is refused by name
+    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(args)
+        .arg(d.join("bad"))
+        .env("AMORPH_SNAPSHOT_SECS", "soon")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("AMORPH_SNAPSHOT_SECS"));
+    assert!(
+        !d.join("bad").exists(),
+        "a refused run created its directory"
+    );
+}

@@ -10,7 +10,7 @@ use crate::annulus::{touches_central, touches_wall};
 use crate::config::{Config, ContactError};
 use crate::cross_check::Kernel;
 use crate::hertz::hertz_force;
-use crate::neighbour::{CHUNK, NeighbourList};
+use crate::neighbour::{CHUNK, ListState, NeighbourList};
 use crate::params::ContactParams;
 
 /// What a per-disk kernel reads: disk i and its neighbour entries.
@@ -248,6 +248,20 @@ impl ForceField {
     /// The neighbour list (for inspection and statistics).
     pub fn neighbour_list(&self) -> &NeighbourList {
         &self.list
+    }
+
+    /// Rebuild the neighbour list from a saved [`ListState`] (see there), so that a
+    /// resumed computation evaluates its forces with the same bits as the one saved.
+    /// The state must be one of a force field for these radii.
+    pub fn restore_list(&mut self, state: &ListState) -> Result<(), ContactError> {
+        if state.ref_pos.len() != self.radius.len() {
+            return Err(ContactError::LengthMismatch {
+                positions: state.ref_pos.len(),
+                radii: self.radius.len(),
+            });
+        }
+        self.list.restore(state, &self.radius);
+        Ok(())
     }
 
     /// Forces on the mobile disks at `pos` into `forces`, with the energy, virial and wall

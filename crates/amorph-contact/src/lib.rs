@@ -71,6 +71,6 @@ pub use config::{Config, ContactError};
 pub use damped::{DISK_MASS, NormalDamping};
 pub use field::{ForceField, Totals};
 pub use hertz::{hertz_energy, hertz_force};
-pub use neighbour::{CHUNK, NeighbourList};
+pub use neighbour::{CHUNK, ListState, NeighbourList};
 pub use observe::{Observables, RATTLER_CONTACTS, check_finite_forces, is_rattler, observe};
 pub use params::{ContactParams, WallReff};

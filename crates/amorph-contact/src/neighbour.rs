@@ -9,6 +9,7 @@
 
 use glam::DVec2;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use wide::f64x2;
 
 /// Number of consecutive disks per parallel work unit. Fixed (independent of the thread
@@ -51,6 +52,24 @@ fn sqrt_reff(coef: &mut [[f64; 2]], k: f64) {
     for c in it.into_remainder() {
         c[1] = k * (c[1] / c[0]).sqrt();
     }
+}
+
+/// What determines a [`NeighbourList`]: the positions and container of its last build
+/// (and the wall radius it is valid for since). A build is a deterministic function of
+/// these and the radii, so a list rebuilt from them holds the same entries in the same
+/// order, and the forces it gives have the same bits: what a resumable trajectory needs
+/// to continue exactly as if it had never stopped.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ListState {
+    /// Positions at the last build.
+    pub ref_pos: Vec<DVec2>,
+    /// Central-disk radius at the last build.
+    pub r_in: f64,
+    /// Wall radius at the last build.
+    pub r_out_built: f64,
+    /// Wall radius the list is valid for now (differs from `r_out_built` after a wall
+    /// move that kept the list).
+    pub r_out: f64,
 }
 
 /// A Verlet neighbour list over the mobile disks, plus wall and central-disk candidates.
@@ -122,6 +141,25 @@ impl NeighbourList {
     /// How many times the list was built.
     pub fn builds(&self) -> usize {
         self.builds
+    }
+
+    /// The state the list was last built from (`None` before the first build or after
+    /// [`invalidate`](Self::invalidate)).
+    pub fn state(&self) -> Option<ListState> {
+        let (r_in, r_out) = self.built_for?;
+        Some(ListState {
+            ref_pos: self.ref_pos.clone(),
+            r_in,
+            r_out_built: self.r_out_built,
+            r_out,
+        })
+    }
+
+    /// Rebuild the list from a [`state`](Self::state): the same entries in the same
+    /// order as the list that state was taken from (counted as one build).
+    pub fn restore(&mut self, state: &ListState, radius: &[f64]) {
+        self.build(&state.ref_pos, radius, state.r_in, state.r_out_built);
+        self.built_for = Some((state.r_in, state.r_out));
     }
 
     /// Force a rebuild at the next [`ensure`](Self::ensure).

@@ -6,8 +6,12 @@ use std::time::Instant;
 
 use amorph_contact::{Config, Observables, observe};
 use amorph_continuum::FitOptions;
+use amorph_dynamics::DemSnapshot;
 use amorph_dynamics::{InertialParams, damped_md};
-use amorph_packing::{Dynamics, PackParams, Packing, Progress, RelaxReport, pack, relax_dynamics};
+use amorph_packing::{
+    Dynamics, PackParams, Packing, Progress, RelaxReport, SnapshotStore, pack,
+    relax_dynamics_resumable,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{LegRelaxation, RelaxedState, Row, analyse_cycle};
@@ -202,6 +206,89 @@ struct Checkpoint {
     packing: Option<Packing>,
 }
 
+const PARTIAL_KIND: &str = "amorph-partial-stage";
+const PARTIAL_VERSION: u32 = 1;
+
+/// Default wall seconds between snapshots of a damped relaxation
+/// (`AMORPH_SNAPSHOT_SECS` overrides it).
+pub const SNAPSHOT_SECS: f64 = 300.0;
+
+/// A stage interrupted inside a damped relaxation (`checkpoints/STAGE.partial.cbor`):
+/// where in the stage's radius path it was, what it had done before, the input of the
+/// relaxation under way and the dynamics' last snapshot. Removed when the stage is
+/// checkpointed.
+#[derive(Serialize, Deserialize)]
+struct Partial {
+    magic: String,
+    format_version: u32,
+    params: CycleParams,
+    stage: String,
+    /// Index of the radius change under way.
+    substep: usize,
+    /// The input of its relaxation (after the radius change).
+    config: Config,
+    /// Reports and work of the stage so far, and the tallies of its finished relaxations.
+    relax: Vec<RelaxReport>,
+    work: f64,
+    tally: Option<Vec<[f64; 2]>>,
+    dem: DemSnapshot,
+}
+
+/// Seconds between snapshots of a damped relaxation: `AMORPH_SNAPSHOT_SECS` or
+/// [`SNAPSHOT_SECS`].
+fn snapshot_secs() -> Result<f64, CycleError> {
+    match std::env::var("AMORPH_SNAPSHOT_SECS") {
+        Err(_) => Ok(SNAPSHOT_SECS),
+        Ok(v) => match v.trim().parse::<f64>() {
+            Ok(x) if x >= 0.0 && x.is_finite() => Ok(x),
+            _ => Err(CycleError::BadParameter(format!(
+                "AMORPH_SNAPSHOT_SECS = {v:?}: give the seconds between snapshots of a damped relaxation as a number ≥ 0 (default {SNAPSHOT_SECS})"
+            ))),
+        },
+    }
+}
+
+/// The [`SnapshotStore`] of one relaxation of a stage: snapshots go, with the stage's
+/// context, atomically into the stage's partial checkpoint.
+struct StageStore<'a> {
+    path: PathBuf,
+    every_secs: f64,
+    resume: Option<DemSnapshot>,
+    params: &'a CycleParams,
+    stage: &'a str,
+    substep: usize,
+    config: &'a Config,
+    relax: &'a [RelaxReport],
+    work: f64,
+    tally: &'a Option<Vec<[f64; 2]>>,
+}
+
+impl SnapshotStore for StageStore<'_> {
+    fn take(&mut self) -> Option<DemSnapshot> {
+        self.resume.take()
+    }
+
+    fn save(&mut self, snapshot: &DemSnapshot) -> Result<(), String> {
+        let p = Partial {
+            magic: PARTIAL_KIND.into(),
+            format_version: PARTIAL_VERSION,
+            params: self.params.clone(),
+            stage: self.stage.into(),
+            substep: self.substep,
+            config: self.config.clone(),
+            relax: self.relax.to_vec(),
+            work: self.work,
+            tally: self.tally.clone(),
+            dem: snapshot.clone(),
+        };
+        io::write_cbor_atomic(&self.path, &p).map_err(|e| e.to_string())
+    }
+
+    fn every_secs(&self) -> f64 {
+        self.every_secs
+    }
+}
+
 struct Ctx<'a, 'b> {
     params: &'a CycleParams,
     dir: PathBuf,
@@ -213,6 +300,41 @@ struct Ctx<'a, 'b> {
 impl Ctx<'_, '_> {
     fn checkpoint_path(&self, stage: &str) -> PathBuf {
         self.dir.join("checkpoints").join(format!("{stage}.cbor"))
+    }
+
+    fn partial_path(&self, stage: &str) -> PathBuf {
+        self.dir
+            .join("checkpoints")
+            .join(format!("{stage}.partial.cbor"))
+    }
+
+    /// The partial checkpoint of `stage`, if the run resumes and one was left.
+    fn load_partial(&mut self, stage: &str) -> Result<Option<Partial>, CycleError> {
+        let path = self.partial_path(stage);
+        if !self.resume || !path.exists() {
+            return Ok(None);
+        }
+        let p: Partial = io::read_cbor_versioned(&path, PARTIAL_KIND, PARTIAL_VERSION)?;
+        if p.stage != stage {
+            return Err(CycleError::Directory(format!(
+                "partial checkpoint {} holds stage {:?}, not {stage:?} (a file was swapped or renamed); delete it to redo that stage",
+                path.display(),
+                p.stage
+            )));
+        }
+        let same = CycleParams {
+            cycles: self.params.cycles,
+            ..p.params.clone()
+        } == *self.params;
+        if !same {
+            return Err(CycleError::ParamsMismatch { path });
+        }
+        let _ = (self.events)(&CycleEvent::Note(&format!(
+            "stage {stage}: resuming its damped relaxation at step {} of radius change {}",
+            p.dem.step,
+            p.substep + 1
+        )));
+        Ok(Some(p))
     }
 
     fn load(&mut self, stage: &str) -> Result<Option<Checkpoint>, CycleError> {
@@ -310,31 +432,67 @@ impl Ctx<'_, '_> {
         let mut reports = Vec::new();
         let mut work = 0.0;
         let mut tally: Option<Vec<[f64; 2]>> = None;
-        for (k, &r_in) in r_in_path.iter().enumerate() {
-            let before = energy_of(cfg, self.params)?.energy;
-            cfg.r_in = r_in;
-            work += energy_of(cfg, self.params)?.energy - before;
-            if let Some(ip) = &self.params.inertial {
-                damped_md(cfg, self.params.pack.contact, ip).map_err(|e| CycleError::Packing {
-                    stage: format!("{stage} (damped MD)"),
-                    error: amorph_packing::PackingError::Dynamics {
-                        stage: "inertial".into(),
-                        error: e,
-                    },
-                })?;
+        let damped = matches!(self.params.dynamics, Dynamics::Dem(_));
+        let every_secs = if damped { snapshot_secs()? } else { 0.0 };
+        let mut partial = if damped {
+            self.load_partial(stage)?
+        } else {
+            None
+        };
+        let first = partial.as_ref().map_or(0, |p| p.substep);
+        if let Some(p) = &partial {
+            reports = p.relax.clone();
+            work = p.work;
+            tally = p.tally.clone();
+        }
+        for (k, &r_in) in r_in_path.iter().enumerate().skip(first) {
+            let mut resume = None;
+            if let Some(p) = partial.take() {
+                // the radius change (and any inertial stage) of this step was done
+                *cfg = p.config;
+                resume = Some(p.dem);
+            } else {
+                let before = energy_of(cfg, self.params)?.energy;
+                cfg.r_in = r_in;
+                work += energy_of(cfg, self.params)?.energy - before;
+                if let Some(ip) = &self.params.inertial {
+                    damped_md(cfg, self.params.pack.contact, ip).map_err(|e| {
+                        CycleError::Packing {
+                            stage: format!("{stage} (damped MD)"),
+                            error: amorph_packing::PackingError::Dynamics {
+                                stage: "inertial".into(),
+                                error: e,
+                            },
+                        }
+                    })?;
+                }
             }
             let name = if r_in_path.len() > 1 {
                 format!("{stage} {}/{}", k + 1, r_in_path.len())
             } else {
                 stage.to_string()
             };
+            let input = if damped { Some(cfg.clone()) } else { None };
+            let mut store = input.as_ref().map(|config| StageStore {
+                path: self.partial_path(stage),
+                every_secs,
+                resume: resume.take(),
+                params: self.params,
+                stage,
+                substep: k,
+                config,
+                relax: &reports,
+                work,
+                tally: &tally,
+            });
             let events = &mut *self.events;
-            let (rep, t) = relax_dynamics(
+            let (rep, t) = relax_dynamics_resumable(
                 cfg,
                 self.params.pack.contact,
                 &self.params.pack.fire,
                 &self.params.dynamics,
                 &name,
+                store.as_mut().map(|s| s as &mut dyn SnapshotStore),
                 &mut |p| {
                     let _ = events(&CycleEvent::Relax(p));
                 },
@@ -343,6 +501,7 @@ impl Ctx<'_, '_> {
                 stage: name.clone(),
                 error: e,
             })?;
+            drop(store);
             if let Some(t) = t {
                 let acc = tally.get_or_insert_with(|| vec![[0.0; 2]; t.len()]);
                 for (a, b) in acc.iter_mut().zip(&t) {
@@ -360,6 +519,13 @@ impl Ctx<'_, '_> {
             )?;
         }
         self.save(stage, cfg, reports.clone(), work, None)?;
+        // the stage is checkpointed: its partial state has served
+        let partial = self.partial_path(stage);
+        if partial.exists() {
+            std::fs::remove_file(&partial).map_err(|e| {
+                CycleError::Directory(format!("cannot remove {}: {e}", partial.display()))
+            })?;
+        }
         self.check_stop(stage, t0.elapsed().as_secs_f64())?;
         Ok((reports, work))
     }
@@ -475,6 +641,9 @@ pub fn run_cycle(
 ) -> Result<CycleResults, CycleError> {
     // everything is checked before anything is created, so a refused run leaves nothing
     validate(params)?;
+    if matches!(params.dynamics, Dynamics::Dem(_)) {
+        snapshot_secs()?;
+    }
     crate::lock::refuse_if_live(dir)?;
     check_directory(dir, resume)?;
     std::fs::create_dir_all(dir)

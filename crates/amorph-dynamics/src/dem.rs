@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use amorph_contact::{Config, ContactParams, ForceField, NormalDamping, Totals};
+use amorph_contact::{Config, ContactParams, ForceField, ListState, NormalDamping, Totals};
 use glam::DVec2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -181,6 +181,51 @@ impl DemReport {
     }
 }
 
+/// Everything a damped run needs to continue exactly where it was: positions,
+/// velocities, the forces of the last evaluation, the tallies and the neighbour list's
+/// state. A run resumed from a snapshot ([`Dem::resume`]) takes bitwise the same steps as
+/// the run that made it would have taken (the snapshot does not perturb that run
+/// either: taking one changes nothing in the state).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DemSnapshot {
+    /// The dynamics' parameters (a resume with other parameters is refused).
+    pub params: DemParams,
+    /// Steps taken so far in this run or relaxation.
+    pub step: u64,
+    /// Central-disk and wall radii.
+    pub r_in: f64,
+    /// Wall radius.
+    pub r_out: f64,
+    /// Positions of the mobile disks.
+    pub pos: Vec<DVec2>,
+    /// Velocities.
+    pub vel: Vec<DVec2>,
+    /// Elastic, dashpot and viscous forces of the last evaluation.
+    pub forces: [Vec<DVec2>; 3],
+    /// Per-disk tallies [dashpot, viscous].
+    pub tally: Vec<[f64; 2]>,
+    /// Sums of the tallies when this run started (the report's losses are differences).
+    pub tally_start: [f64; 2],
+    /// Totals of the last evaluation.
+    pub totals: Totals,
+    /// The neighbour list.
+    pub list: ListState,
+    /// Neighbour-list builds so far in this run.
+    pub list_builds: usize,
+    /// Wall time so far in this run (informational).
+    pub seconds: f64,
+}
+
+/// Snapshots during a long run: every `every_secs` seconds of wall time (checked every
+/// thousand steps) `save` receives the state. Snapshots do not change the trajectory,
+/// so the interval may depend on the clock without breaking determinism.
+pub struct Snapshots<'a> {
+    /// Wall time between snapshots.
+    pub every_secs: f64,
+    /// Where a snapshot goes (e.g. an atomic, checksummed file); an error stops the run.
+    pub save: &'a mut dyn FnMut(&DemSnapshot) -> Result<(), String>,
+}
+
 /// The state of the damped dynamics of one container: velocities, the forces of the last
 /// evaluation and the per-disk energy tallies. Positions stay in the caller's [`Config`].
 #[derive(Clone, Debug)]
@@ -284,7 +329,72 @@ impl Dem {
         steps: u64,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<DemReport, DynamicsError> {
-        self.advance(cfg, steps, None, progress)
+        self.advance(cfg, steps, None, None, None, progress)
+    }
+
+    /// Restore the state of a [`DemSnapshot`] taken by a run of these parameters on a
+    /// configuration of these disks: `cfg` takes the snapshot's positions and container,
+    /// the dynamics its velocities, forces, tallies and neighbour list.
+    fn restore(&mut self, cfg: &mut Config, s: &DemSnapshot) -> Result<(), DynamicsError> {
+        let n = self.vel.len();
+        if s.params != self.params {
+            return Err(DynamicsError::BadParameter(
+                "the snapshot was taken with other dynamics parameters".into(),
+            ));
+        }
+        let lens = [s.pos.len(), s.vel.len(), s.tally.len()]
+            .into_iter()
+            .chain(s.forces.iter().map(Vec::len));
+        if cfg.n() != n || lens.into_iter().any(|l| l != n) {
+            return Err(DynamicsError::BadParameter(format!(
+                "the snapshot holds {} disks, the configuration {}",
+                s.pos.len(),
+                cfg.n()
+            )));
+        }
+        cfg.pos.copy_from_slice(&s.pos);
+        cfg.r_in = s.r_in;
+        cfg.r_out = s.r_out;
+        cfg.validate()?;
+        self.vel.copy_from_slice(&s.vel);
+        self.f_el.copy_from_slice(&s.forces[0]);
+        self.f_dash.copy_from_slice(&s.forces[1]);
+        self.f_vis.copy_from_slice(&s.forces[2]);
+        self.tally.copy_from_slice(&s.tally);
+        self.totals = s.totals;
+        self.ff.set_r_in(s.r_in);
+        self.ff.set_r_out(s.r_out);
+        self.ff.restore_list(&s.list)?;
+        Ok(())
+    }
+
+    fn snapshot(
+        &self,
+        cfg: &Config,
+        step: u64,
+        tally_start: [f64; 2],
+        builds: usize,
+        secs: f64,
+    ) -> DemSnapshot {
+        DemSnapshot {
+            params: self.params,
+            step,
+            r_in: cfg.r_in,
+            r_out: cfg.r_out,
+            pos: cfg.pos.clone(),
+            vel: self.vel.clone(),
+            forces: [self.f_el.clone(), self.f_dash.clone(), self.f_vis.clone()],
+            tally: self.tally.clone(),
+            tally_start,
+            totals: self.totals,
+            list: self
+                .ff
+                .neighbour_list()
+                .state()
+                .expect("a list exists after the first evaluation"),
+            list_builds: builds,
+            seconds: secs,
+        }
     }
 
     /// Run until the [`Stop`] criterion holds (checked after every step, and before the
@@ -295,8 +405,23 @@ impl Dem {
         stop: &Stop,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<DemReport, DynamicsError> {
+        self.relax_with(cfg, stop, None, None, progress)
+    }
+
+    /// [`relax`](Self::relax), resumed from a snapshot of an earlier, interrupted
+    /// relaxation of the same configuration with the same parameters (if `resume` is
+    /// given), and taking [`Snapshots`] on the way (if `snapshots` is given). The
+    /// result is bitwise that of one uninterrupted [`relax`](Self::relax).
+    pub fn relax_with(
+        &mut self,
+        cfg: &mut Config,
+        stop: &Stop,
+        resume: Option<&DemSnapshot>,
+        snapshots: Option<&mut Snapshots<'_>>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<DemReport, DynamicsError> {
         stop.validate()?;
-        let rep = self.advance(cfg, stop.max_steps, Some(stop), progress)?;
+        let rep = self.advance(cfg, stop.max_steps, Some(stop), resume, snapshots, progress)?;
         if met(stop, &rep, cfg.n()) {
             Ok(rep)
         } else {
@@ -311,6 +436,8 @@ impl Dem {
         cfg: &mut Config,
         steps: u64,
         stop: Option<&Stop>,
+        resume: Option<&DemSnapshot>,
+        mut snapshots: Option<&mut Snapshots<'_>>,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<DemReport, DynamicsError> {
         cfg.validate()?;
@@ -322,12 +449,20 @@ impl Dem {
         self.ff.set_r_in(cfg.r_in);
         self.ff.set_r_out(cfg.r_out);
         let t0 = Instant::now();
-        let builds0 = self.ff.neighbour_list().builds();
-        let tally0 = self.tally_sums();
-        // setup, as LAMMPS's `run`: forces at the current (x, v)
-        let mut sums = on_pool(|| self.setup(&cfg.pos));
         let n = cfg.n();
-        let mut done = 0u64;
+        let (mut sums, mut done, builds0, tally0, secs0) = match resume {
+            Some(s) => {
+                self.restore(cfg, s)?;
+                let builds0 = self.ff.neighbour_list().builds() - s.list_builds;
+                (self.state_sums(), s.step, builds0, s.tally_start, s.seconds)
+            }
+            None => {
+                let builds0 = self.ff.neighbour_list().builds();
+                let tally0 = self.tally_sums();
+                // setup, as LAMMPS's `run`: forces at the current (x, v)
+                (on_pool(|| self.setup(&cfg.pos)), 0, builds0, tally0, 0.0)
+            }
+        };
         let report = |me: &Dem, done: u64, s: &Sums| {
             let t = me.tally_sums();
             DemReport {
@@ -339,11 +474,22 @@ impl Dem {
                 dissipated_normal: t[0] - tally0[0],
                 dissipated_viscous: t[1] - tally0[1],
                 list_builds: me.ff.neighbour_list().builds() - builds0,
-                seconds: t0.elapsed().as_secs_f64(),
+                seconds: secs0 + t0.elapsed().as_secs_f64(),
             }
         };
-        let mut stopped = stop.is_some_and(|s| met(s, &report(self, 0, &sums), n));
+        let mut stopped = stop.is_some_and(|s| met(s, &report(self, done, &sums), n));
+        let mut last_snapshot = Instant::now();
         while done < steps && !stopped {
+            if let Some(sn) = snapshots.as_deref_mut()
+                && done > 0
+                && last_snapshot.elapsed().as_secs_f64() >= sn.every_secs
+            {
+                let builds = self.ff.neighbour_list().builds() - builds0;
+                let secs = secs0 + t0.elapsed().as_secs_f64();
+                (sn.save)(&self.snapshot(cfg, done, tally0, builds, secs))
+                    .map_err(DynamicsError::Snapshot)?;
+                last_snapshot = Instant::now();
+            }
             let block = (steps - done).min(REPORT_EVERY);
             let (k, s) = on_pool(|| {
                 let mut s = Sums::default();
@@ -381,7 +527,42 @@ impl Dem {
                 f_max_total: sums.f2_tot.sqrt(),
             });
         }
+        // a long run keeps its end state too, so that what follows it (FIRE's hand-off)
+        // can be redone without redoing the run
+        if let Some(sn) = snapshots
+            && done > 0
+            && t0.elapsed().as_secs_f64() >= sn.every_secs
+        {
+            let builds = self.ff.neighbour_list().builds() - builds0;
+            let secs = secs0 + t0.elapsed().as_secs_f64();
+            (sn.save)(&self.snapshot(cfg, done, tally0, builds, secs))
+                .map_err(DynamicsError::Snapshot)?;
+        }
         Ok(report(self, done, &sums))
+    }
+
+    /// The sums of the current state, as the last kick computed them (the same blocks
+    /// and order, so the same bits).
+    fn state_sums(&mut self) -> Sums {
+        self.partials
+            .resize(self.vel.len().div_ceil(BLOCK), Sums::default());
+        self.vel
+            .par_chunks(BLOCK)
+            .zip(self.f_el.par_chunks(BLOCK))
+            .zip(self.f_dash.par_chunks(BLOCK))
+            .zip(self.f_vis.par_chunks(BLOCK))
+            .zip(self.partials.par_iter_mut())
+            .for_each(|((((v, fe), fd), fv), part)| {
+                let mut s = Sums::default();
+                for k in 0..v.len() {
+                    let f = fe[k] + fd[k] + fv[k];
+                    s.kinetic += 0.5 * v[k].length_squared();
+                    s.f2_el = s.f2_el.max(fe[k].length_squared());
+                    s.f2_tot = s.f2_tot.max(f.length_squared());
+                }
+                *part = s;
+            });
+        reduce(&self.partials)
     }
 
     fn tally_sums(&self) -> [f64; 2] {

@@ -53,12 +53,14 @@
 //!   updates; the kinetic energy is reduced per chunk in chunk order).
 //! - Never a silent failure: a step budget that runs out is [`DynamicsError::NotConverged`]
 //!   carrying the report; a non-finite state is [`DynamicsError::NonFinite`].
-//! - No I/O.
+//! - Resumable: a [`DemSnapshot`] holds the whole state (the neighbour list's included),
+//!   and a relaxation resumed from one is bitwise the uninterrupted relaxation.
+//! - No I/O (snapshots go to a caller's function).
 
 mod dem;
 mod inertial;
 
-pub use dem::{Dem, DemParams, DemReport, ForceMeasure, Progress, Stop};
+pub use dem::{Dem, DemParams, DemReport, DemSnapshot, ForceMeasure, Progress, Snapshots, Stop};
 pub use inertial::{InertialParams, MdReport, damped_md};
 
 pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, ForceField, NormalDamping};
@@ -93,4 +95,7 @@ pub enum DynamicsError {
         /// The time step.
         dt: f64,
     },
+    /// A snapshot of a long run could not be saved.
+    #[error("could not save a snapshot of the damped run: {0}")]
+    Snapshot(String),
 }

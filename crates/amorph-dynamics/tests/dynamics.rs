@@ -515,3 +515,72 @@ fn damped_kernel_limits() {
         "clipped to zero"
     );
 }
+
+#[test]
+fn a_relaxation_resumed_from_a_snapshot_is_the_uninterrupted_one() {
+    let cfg0 = overlapping(1500, 12);
+    let p = params(5e-4, 100.0, 1.0);
+    let stop = Stop::default();
+    let mut cfg_a = cfg0.clone();
+    let mut dem_a = Dem::new(&cfg_a, ContactParams::default(), p).unwrap();
+    let full = dem_a.relax(&mut cfg_a, &stop, &mut |_| {}).unwrap();
+    assert!(full.steps > 5000 && full.list_builds > 3, "{full:?}");
+
+    // the same relaxation, taking a snapshot every block, "killed" at its third save
+    let mut cfg_b = cfg0.clone();
+    let mut dem_b = Dem::new(&cfg_b, ContactParams::default(), p).unwrap();
+    let mut kept = Vec::new();
+    let mut save = |s: &amorph_dynamics::DemSnapshot| {
+        kept.push(s.clone());
+        if kept.len() == 3 {
+            Err("killed".to_string())
+        } else {
+            Ok(())
+        }
+    };
+    let mut snaps = amorph_dynamics::Snapshots {
+        every_secs: 0.0,
+        save: &mut save,
+    };
+    let err = dem_b
+        .relax_with(&mut cfg_b, &stop, None, Some(&mut snaps), &mut |_| {})
+        .unwrap_err();
+    assert!(
+        matches!(err, DynamicsError::Snapshot(ref m) if m == "killed"),
+        "{err}"
+    );
+    let last = kept.last().unwrap().clone();
+    assert!(last.step > 0 && last.step < full.steps);
+    // a snapshot survives its file format
+    let mut bytes = Vec::new();
+    ciborium::into_writer(&last, &mut bytes).unwrap();
+    let last: amorph_dynamics::DemSnapshot = ciborium::from_reader(&bytes[..]).unwrap();
+
+    // resumed by a new process: a new Dem on the relaxation's input
+    let mut cfg_c = cfg0.clone();
+    let mut dem_c = Dem::new(&cfg_c, ContactParams::default(), p).unwrap();
+    let resumed = dem_c
+        .relax_with(&mut cfg_c, &stop, Some(&last), None, &mut |_| {})
+        .unwrap();
+    assert_eq!(cfg_c.pos, cfg_a.pos, "positions differ after the resume");
+    assert_eq!(dem_c.velocities(), dem_a.velocities());
+    assert_eq!(dem_c.dissipation_per_disk(), dem_a.dissipation_per_disk());
+    assert_eq!(
+        amorph_dynamics::DemReport {
+            seconds: 0.0,
+            ..resumed
+        },
+        amorph_dynamics::DemReport {
+            seconds: 0.0,
+            ..full
+        }
+    );
+
+    // a snapshot of other parameters is refused
+    let mut cfg_d = cfg0.clone();
+    let mut dem_d = Dem::new(&cfg_d, ContactParams::default(), params(5e-4, 100.0, 2.0)).unwrap();
+    let e = dem_d
+        .relax_with(&mut cfg_d, &stop, Some(&last), None, &mut |_| {})
+        .unwrap_err();
+    assert!(e.to_string().contains("other dynamics parameters"), "{e}");
+}

@@ -2,7 +2,7 @@
 //! hands off to FIRE.
 
 use amorph_contact::{Config, ContactParams};
-use amorph_dynamics::{Dem, DemParams, ForceMeasure, Stop};
+use amorph_dynamics::{Dem, DemParams, DemSnapshot, ForceMeasure, Snapshots, Stop};
 use amorph_fire::FireParams;
 use serde::{Deserialize, Serialize};
 
@@ -82,8 +82,36 @@ pub fn relax_dynamics(
     stage: &str,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
-    let (out, perm) = crate::order::in_spatial_order(cfg, |c| {
-        relax_dynamics_ordered(c, contact, fire, dynamics, stage, progress)
+    relax_dynamics_resumable(cfg, contact, fire, dynamics, stage, None, progress)
+}
+
+/// Where a long damped relaxation keeps its [`DemSnapshot`]s, so that an interrupted
+/// one continues where it was (a damped relaxation at N = 80,000 can run for hours).
+/// FIRE needs none: its relaxations are short, and a stage is the unit of resumption.
+pub trait SnapshotStore {
+    /// The last snapshot of an interrupted relaxation of the same input, if any.
+    fn take(&mut self) -> Option<DemSnapshot>;
+    /// Keep `snapshot` (replacing the last one); an error stops the relaxation.
+    fn save(&mut self, snapshot: &DemSnapshot) -> Result<(), String>;
+    /// Wall seconds between snapshots.
+    fn every_secs(&self) -> f64;
+}
+
+/// [`relax_dynamics`], with the damped part's state kept in `store` as it goes and
+/// resumed from it: the result is bitwise that of one uninterrupted relaxation of the
+/// same input (the damped dynamics continue from the snapshot, FIRE's hand-off
+/// reruns from the damped end state). Without a store, [`relax_dynamics`].
+pub fn relax_dynamics_resumable(
+    cfg: &mut Config,
+    contact: ContactParams,
+    fire: &FireParams,
+    dynamics: &Dynamics,
+    stage: &str,
+    store: Option<&mut dyn SnapshotStore>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
+    let (out, perm) = crate::order::in_spatial_order(cfg, move |c| {
+        relax_dynamics_ordered(c, contact, fire, dynamics, stage, store, progress)
     });
     match (out, perm) {
         (Ok((rep, Some(tally))), Some(perm)) => {
@@ -103,6 +131,7 @@ fn relax_dynamics_ordered(
     fire: &FireParams,
     dynamics: &Dynamics,
     stage: &str,
+    store: Option<&mut dyn SnapshotStore>,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
     let d = match dynamics {
@@ -138,7 +167,7 @@ fn relax_dynamics_ordered(
         },
     };
     let timed_handoff = d.handoff.is_some_and(|h| h.after_steps > 0);
-    let result = dem.relax(cfg, &stop, &mut |p| {
+    let mut prog = |p: &amorph_dynamics::Progress| {
         if p.step % 10_000 == 0 {
             progress(&Progress {
                 stage,
@@ -147,7 +176,20 @@ fn relax_dynamics_ordered(
                 f_max: p.f_max,
             });
         }
-    });
+    };
+    let result = match store {
+        None => dem.relax(cfg, &stop, &mut prog),
+        Some(store) => {
+            let resume = store.take();
+            let every_secs = store.every_secs();
+            let mut save = |s: &DemSnapshot| store.save(s);
+            let mut snaps = Snapshots {
+                every_secs,
+                save: &mut save,
+            };
+            dem.relax_with(cfg, &stop, resume.as_ref(), Some(&mut snaps), &mut prog)
+        }
+    };
     let rep = match result {
         Ok(r) => r,
         // a timed hand-off: the budget was the hand-off point

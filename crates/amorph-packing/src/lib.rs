@@ -38,7 +38,9 @@ mod search;
 pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, Observables};
 pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
 pub use amorph_fire::{FireError, FireParams, FireReport};
-pub use dynamics::{DemRelax, Dynamics, Handoff, relax_dynamics};
+pub use dynamics::{
+    DemRelax, Dynamics, Handoff, SnapshotStore, relax_dynamics, relax_dynamics_resumable,
+};
 pub use enthalpy::{MAX_ROUNDS, enthalpy};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};
 pub use relax::{Progress, RelaxReport, relax, relax_with};
