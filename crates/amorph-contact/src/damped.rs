@@ -91,8 +91,12 @@ fn damped_entry(
 /// The damped counterpart of the conservative half stream: entry (i, j) adds the elastic
 /// force to `fch[i]`, the dashpot force to `dch[i]` and, when `LOCAL`, their opposites
 /// to disk j of the chunk. Returns (Σ δ F_el, Σ ℓ F_el).
+///
+/// Without `DASH` (γ_n = 0) the velocities are not read and `dch` is not written: the
+/// elastic forces are the same operations in the same order, so the same bits, and the
+/// stream costs what the conservative one does.
 #[inline(always)]
-fn damped_stream<const LOCAL: bool>(
+fn damped_stream<const LOCAL: bool, const DASH: bool>(
     ij: &[[u32; 2]],
     coef: &[[f64; 2]],
     (pch, vch): (&[DVec2], &[DVec2]),
@@ -116,15 +120,19 @@ fn damped_stream<const LOCAL: bool>(
     let ps = ij.chunks_exact(2);
     let cs = coef.chunks_exact(2);
     let (pr, cr) = (ps.remainder(), cs.remainder());
+    let other_pos = |j: u32| {
+        if LOCAL {
+            pch[j as usize]
+        } else {
+            pos[j as usize]
+        }
+    };
     for (p, c) in ps.zip(cs) {
         let (i0, i1) = (p[0][0] as usize, p[1][0] as usize);
         let (a, b) = (pch[i0], pch[i1]);
-        let (va, vb) = (vch[i0], vch[i1]);
-        let ((ja, wa), (jb, wb)) = (other(p[0][1]), other(p[1][1]));
+        let (ja, jb) = (other_pos(p[0][1]), other_pos(p[1][1]));
         let dx = f64x2::new([a.x, b.x]) - f64x2::new([ja.x, jb.x]);
         let dy = f64x2::new([a.y, b.y]) - f64x2::new([ja.y, jb.y]);
-        let dvx = f64x2::new([va.x, vb.x]) - f64x2::new([wa.x, wb.x]);
-        let dvy = f64x2::new([va.y, vb.y]) - f64x2::new([wa.y, wb.y]);
         let s = f64x2::new([c[0][0], c[1][0]]);
         let k = f64x2::new([c[0][1], c[1][1]]);
         let l = (dx * dx + dy * dy).sqrt();
@@ -132,43 +140,63 @@ fn damped_stream<const LOCAL: bool>(
         let kc = k * delta.sqrt();
         let fel = kc * delta;
         let inv = one / l.fast_max(tiny);
-        let vn = (dvx * dx + dvy * dy) * inv;
-        let mut fd = kc * gg * vn;
-        if limit {
-            fd = fd.fast_min(fel);
-        }
-        let (ge, gd) = (fel * inv, fd * inv);
+        let ge = fel * inv;
         e += fel * delta;
         v += l * fel;
         let (ex, ey) = ((dx * ge).to_array(), (dy * ge).to_array());
-        let (qx, qy) = ((-(dx * gd)).to_array(), (-(dy * gd)).to_array());
         let (e0, e1) = (DVec2::new(ex[0], ey[0]), DVec2::new(ex[1], ey[1]));
-        let (d0, d1) = (DVec2::new(qx[0], qy[0]), DVec2::new(qx[1], qy[1]));
         fch[i0] += e0;
-        dch[i0] += d0;
         if LOCAL {
             fch[p[0][1] as usize] -= e0;
-            dch[p[0][1] as usize] -= d0;
         }
         fch[i1] += e1;
-        dch[i1] += d1;
         if LOCAL {
             fch[p[1][1] as usize] -= e1;
-            dch[p[1][1] as usize] -= d1;
+        }
+        if DASH {
+            let (va, vb) = (vch[i0], vch[i1]);
+            let ((_, wa), (_, wb)) = (other(p[0][1]), other(p[1][1]));
+            let dvx = f64x2::new([va.x, vb.x]) - f64x2::new([wa.x, wb.x]);
+            let dvy = f64x2::new([va.y, vb.y]) - f64x2::new([wa.y, wb.y]);
+            let vn = (dvx * dx + dvy * dy) * inv;
+            let mut fd = kc * gg * vn;
+            if limit {
+                fd = fd.fast_min(fel);
+            }
+            let gd = fd * inv;
+            let (qx, qy) = ((-(dx * gd)).to_array(), (-(dy * gd)).to_array());
+            let (d0, d1) = (DVec2::new(qx[0], qy[0]), DVec2::new(qx[1], qy[1]));
+            dch[i0] += d0;
+            if LOCAL {
+                dch[p[0][1] as usize] -= d0;
+            }
+            dch[i1] += d1;
+            if LOCAL {
+                dch[p[1][1] as usize] -= d1;
+            }
         }
     }
     let (mut e, mut v) = (e.to_array(), v.to_array());
     if let (Some(p), Some(&c)) = (pr.first(), cr.first()) {
         let i = p[0] as usize;
-        let (xj, vj) = other(p[1]);
-        let (fe, fdv, de, dv) = damped_entry(pch[i], xj, vch[i], vj, c, g, limit);
+        let xj = other_pos(p[1]);
+        let (vi, vj) = if DASH {
+            (vch[i], other(p[1]).1)
+        } else {
+            (DVec2::ZERO, DVec2::ZERO)
+        };
+        let (fe, fdv, de, dv) = damped_entry(pch[i], xj, vi, vj, c, g, limit);
         e[0] += de;
         v[0] += dv;
         fch[i] += fe;
-        dch[i] += fdv;
         if LOCAL {
             fch[p[1] as usize] -= fe;
-            dch[p[1] as usize] -= fdv;
+        }
+        if DASH {
+            dch[i] += fdv;
+            if LOCAL {
+                dch[p[1] as usize] -= fdv;
+            }
         }
     }
     (e[0] + e[1], v[0] + v[1])
@@ -301,24 +329,53 @@ impl ForceField {
                     .fold(0.0f64, |mx, (a, b)| mx.max((*a - *b).length_squared()));
                 fch.fill(DVec2::ZERO);
                 dch.fill(DVec2::ZERO);
-                let (e1, v1) = damped_stream::<true>(
-                    &lch.loc_ij,
-                    &lch.loc_coef,
-                    (pch, vch),
-                    (pos, vel),
-                    g,
-                    limit,
-                    (&mut *fch, &mut *dch),
-                );
-                let (e2, v2) = damped_stream::<false>(
-                    &lch.rem_ij,
-                    &lch.rem_coef,
-                    (pch, vch),
-                    (pos, vel),
-                    g,
-                    limit,
-                    (&mut *fch, &mut *dch),
-                );
+                let (loc, rem) = ((&lch.loc_ij, &lch.loc_coef), (&lch.rem_ij, &lch.rem_coef));
+                let pv = (pch, vch);
+                let all = (pos, vel);
+                let ((e1, v1), (e2, v2)) = if g == 0.0 {
+                    // no dashpot: the forces are zero, so neither read nor write them
+                    (
+                        damped_stream::<true, false>(
+                            loc.0,
+                            loc.1,
+                            pv,
+                            all,
+                            g,
+                            limit,
+                            (&mut *fch, &mut *dch),
+                        ),
+                        damped_stream::<false, false>(
+                            rem.0,
+                            rem.1,
+                            pv,
+                            all,
+                            g,
+                            limit,
+                            (&mut *fch, &mut *dch),
+                        ),
+                    )
+                } else {
+                    (
+                        damped_stream::<true, true>(
+                            loc.0,
+                            loc.1,
+                            pv,
+                            all,
+                            g,
+                            limit,
+                            (&mut *fch, &mut *dch),
+                        ),
+                        damped_stream::<false, true>(
+                            rem.0,
+                            rem.1,
+                            pv,
+                            all,
+                            g,
+                            limit,
+                            (&mut *fch, &mut *dch),
+                        ),
+                    )
+                };
                 *part = (0.4 * e1 + 0.2 * e2, v1 + 0.5 * v2, moved);
             });
         reduce_partials(&self.partials)

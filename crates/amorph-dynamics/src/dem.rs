@@ -588,6 +588,16 @@ impl Dem {
 
     /// One velocity-Verlet step; returns the sums of the new state.
     fn step(&mut self, pos: &mut [DVec2]) -> Sums {
+        // without contact damping the dashpot forces are zero: the passes skip them
+        // (x + 0 = x, so the same bits as when they add them)
+        if self.params.gamma_n == 0.0 {
+            self.step_impl::<false>(pos)
+        } else {
+            self.step_impl::<true>(pos)
+        }
+    }
+
+    fn step_impl<const DASH: bool>(&mut self, pos: &mut [DVec2]) -> Sums {
         let h = 0.5 * self.params.dt;
         let dt = self.params.dt;
         // 1. half kick with the previous forces, drift; tally the dampers' work
@@ -600,9 +610,16 @@ impl Dem {
             .for_each(|(((((x, v), fe), fd), fv), ta)| {
                 for k in 0..x.len() {
                     let va = v[k];
-                    let vb = va + (fe[k] + fd[k] + fv[k]) * h;
+                    let f = if DASH {
+                        fe[k] + fd[k] + fv[k]
+                    } else {
+                        fe[k] + fv[k]
+                    };
+                    let vb = va + f * h;
                     let w = (va + vb) * (0.5 * h);
-                    ta[k][0] -= fd[k].dot(w);
+                    if DASH {
+                        ta[k][0] -= fd[k].dot(w);
+                    }
                     ta[k][1] -= fv[k].dot(w);
                     v[k] = vb;
                     x[k] += vb * dt;
@@ -617,12 +634,20 @@ impl Dem {
             &mut self.f_dash,
         );
         // 3. viscous force, second half kick, tallies, sums of the new state
-        self.viscous_kick(h)
+        self.viscous_kick_impl::<DASH>(h)
     }
 
     /// The viscous force at the current velocities, a kick of length `h` with the total
     /// force, the dampers' tallies, and the sums of the state after the kick.
     fn viscous_kick(&mut self, h: f64) -> Sums {
+        if self.params.gamma_n == 0.0 {
+            self.viscous_kick_impl::<false>(h)
+        } else {
+            self.viscous_kick_impl::<true>(h)
+        }
+    }
+
+    fn viscous_kick_impl<const DASH: bool>(&mut self, h: f64) -> Sums {
         let g = self.params.gamma_viscous;
         self.partials
             .resize(self.vel.len().div_ceil(BLOCK), Sums::default());
@@ -638,10 +663,16 @@ impl Dem {
                 for k in 0..v.len() {
                     let va = v[k];
                     fv[k] = va * -g;
-                    let f = fe[k] + fd[k] + fv[k];
+                    let f = if DASH {
+                        fe[k] + fd[k] + fv[k]
+                    } else {
+                        fe[k] + fv[k]
+                    };
                     let vb = va + f * h;
                     let w = (va + vb) * (0.5 * h);
-                    ta[k][0] -= fd[k].dot(w);
+                    if DASH {
+                        ta[k][0] -= fd[k].dot(w);
+                    }
                     ta[k][1] -= fv[k].dot(w);
                     v[k] = vb;
                     s.kinetic += 0.5 * vb.length_squared();

@@ -467,6 +467,17 @@ fn damped_kernel_limits() {
     }
     assert!((t1.energy - t0.energy).abs() < 1e-12 * t0.energy);
     assert!((t1.virial - t0.virial).abs() < 1e-12 * t0.virial);
+    // the elastic part does not depend on γ_n: the kernel without a dashpot (γ_n = 0,
+    // which skips the velocities) and the one with it give the same bits
+    let (mut fe2, mut fd2) = (vec![DVec2::ZERO; n], vec![DVec2::ZERO; n]);
+    let with = NormalDamping {
+        gamma_n: 500.0,
+        limit_damping: false,
+    };
+    let t2 = ff.compute_damped(&cfg.pos, &v, with, &mut fe2, &mut fd2);
+    assert!(fe2 == fe, "elastic forces depend on the dashpot path");
+    assert_eq!((t2.energy, t2.virial), (t1.energy, t1.virial));
+    assert!(fd2.iter().filter(|d| **d != DVec2::ZERO).count() > n / 2);
     // the dashpot of one pair against the formula √(R_eff δ) m_eff γ_n v_n
     let (r, delta, g) = (0.65, 0.01, 300.0);
     let pair = Config::new(
