@@ -2,7 +2,8 @@
 //!
 //! - `cargo xtask cycle`: the paper's table at P = 0.41 beside ours, and Figs 2–4.
 //! - `cargo xtask elastic`: the P = 30, ε = 25 % check (Fig. 1).
-//! - `cargo xtask dissipation`: ⟨ΔE/I⟩ vs ⟨κo⟩ (Fig. 5).
+//! - `cargo xtask dissipation`: ⟨ΔE/(A I)⟩ vs ⟨κo⟩ (Fig. 5) over geometries and seeds (an
+//!   `amorph ensemble`; `--slurm` for a cluster).
 //! - `cargo xtask lammps`: our engine against LAMMPS on one configuration (needs `lmp`).
 //! - `cargo xtask protocol`: the protocol study (FIRE against damped dynamics, over seeds).
 //! - `cargo xtask aging`: many cycles at one ε over seeds (ΔE per cycle).
@@ -13,12 +14,14 @@
 
 mod aging;
 mod bench;
+mod dissipation;
 mod lammps;
 mod paper;
 mod paper_cycle;
 mod pc_sweep;
 mod plot;
 mod protocol;
+mod study;
 
 use std::path::PathBuf;
 
@@ -43,7 +46,7 @@ enum Task {
     /// Our forces and pressure against LAMMPS on the same configuration (needs `lmp`).
     Lammps(lammps::LammpsArgs),
     /// ΔE/I vs κo over five geometries and several realisations at ε = 15 %.
-    Dissipation(paper_cycle::PaperArgs),
+    Dissipation(dissipation::DissipationArgs),
     /// What the relaxation protocol (FIRE, damped dynamics) does to the cycle, over seeds.
     Protocol(protocol::ProtocolArgs),
     /// Many cycles at one ε over seeds: ΔE per cycle against the cycle number.
@@ -66,7 +69,7 @@ fn main() -> anyhow::Result<()> {
         Task::Cycle(a) => paper_cycle::cycle(&a),
         Task::Lammps(a) => lammps::run(&a),
         Task::Elastic(a) => paper_cycle::elastic(&a),
-        Task::Dissipation(a) => paper_cycle::dissipation(&a),
+        Task::Dissipation(a) => dissipation::run(&a),
         Task::Protocol(a) => protocol::run(&a),
         Task::Aging(a) => aging::run(&a),
         Task::PcSweep(a) => pc_sweep::run(&a),

@@ -17,13 +17,8 @@
 //! is not positive (reversible cycles, round-off) is floored at 10⁻¹⁴ before the log.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
 
-use amorph_ensemble::{
-    Ensemble, LocalEvent, LocalOptions, SlurmOptions, gather, member_values, plan, run_local,
-    write_sbatch, write_summary,
-};
-use anyhow::Context;
+use amorph_ensemble::{Ensemble, gather, member_values, write_summary};
 
 use crate::plot::{Panel, Series, plot_panels};
 
@@ -49,16 +44,9 @@ pub struct PcSweepArgs {
     /// The inflation ε.
     #[arg(long, default_value_t = 0.15)]
     inflation: f64,
-    /// Members run at a time (each on one thread).
-    #[arg(long, default_value_t = 1)]
-    jobs: usize,
-    /// Write the Slurm job array (DIR/slurm.sbatch) instead of running; run the task
-    /// again after the array has finished to tabulate.
-    #[arg(long)]
-    slurm: bool,
-    /// Only tabulate the members that have finished (run nothing).
-    #[arg(long)]
-    report: bool,
+    /// Local, Slurm or report only.
+    #[command(flatten)]
+    how: crate::study::StudyRun,
 }
 
 fn spec_text(n: usize, args: &PcSweepArgs) -> String {
@@ -69,18 +57,6 @@ fn spec_text(n: usize, args: &PcSweepArgs) -> String {
         args.inflation,
         args.seeds
     )
-}
-
-/// The `amorph` binary of this workspace, built in release mode.
-fn amorph_exe() -> anyhow::Result<PathBuf> {
-    let root = crate::root();
-    let status = std::process::Command::new(std::env::var("CARGO").unwrap_or("cargo".into()))
-        .args(["build", "--release", "-q", "-p", "amorph-cli"])
-        .current_dir(&root)
-        .status()
-        .context("building amorph")?;
-    anyhow::ensure!(status.success(), "cargo build -p amorph-cli failed");
-    Ok(root.join("target/release/amorph"))
 }
 
 /// A small deterministic generator for the bootstrap (SplitMix64).
@@ -141,74 +117,24 @@ pub fn run(args: &PcSweepArgs) -> anyhow::Result<()> {
     );
     let name = format!("n{n}-eps{}", args.inflation);
     let dir = crate::root().join("target/pc-sweep").join(&name);
-    std::fs::create_dir_all(&dir)?;
-    let (ens, _) = plan(&spec_text(n, args), &dir).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let total = ens.plan.members.len();
     eprintln!(
-        "xtask pc-sweep: N = {n}, ε = {}, {} pressures × {} seeds = {total} members → {}",
+        "xtask pc-sweep: N = {n}, ε = {}, {} pressures × {} seeds → {}",
         args.inflation,
         args.pressures.len(),
         args.seeds,
         dir.display()
     );
-    if args.slurm {
-        let (path, warnings) = write_sbatch(
-            &ens,
-            &SlurmOptions {
-                partition: None,
-                time: Some("4:00:00".into()),
-                cpus_per_task: Some(1),
-                mem: Some("2G".into()),
-                exe: amorph_exe()?,
-            },
-        )
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-        for w in warnings {
-            eprintln!("warning: {w}");
-        }
-        println!(
-            "wrote {}; submit it with\n  sbatch {}\nthen run `cargo xtask pc-sweep` with the same flags to tabulate",
-            path.display(),
-            path.display()
-        );
+    let Some(ens) = crate::study::run_study(
+        "pc-sweep",
+        &spec_text(n, args),
+        &dir,
+        &args.how,
+        "4:00:00",
+        "2G",
+    )?
+    else {
         return Ok(());
-    }
-    if !args.report {
-        let t0 = std::time::Instant::now();
-        let report = run_local(
-            &ens,
-            &LocalOptions {
-                jobs: args.jobs,
-                exe: amorph_exe()?,
-                only: None,
-                threads: Some(1),
-            },
-            &mut |ev| match ev {
-                LocalEvent::Plan {
-                    to_run,
-                    done,
-                    total,
-                } => {
-                    eprintln!("  {done} of {total} members done, running {to_run}")
-                }
-                LocalEvent::Finished(m, secs) => eprintln!(
-                    "  done: {} in {secs:.0} s ({:.0} s so far)",
-                    m.label(),
-                    t0.elapsed().as_secs_f64()
-                ),
-                LocalEvent::Failed(m, e) => eprintln!("  FAILED: {}: {e}", m.label()),
-                _ => {}
-            },
-        )
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-        if !report.failed.is_empty() {
-            eprintln!(
-                "{} members failed (see {}/failed/); tabulating the others",
-                report.failed.len(),
-                dir.display()
-            );
-        }
-    }
+    };
     tabulate(&ens, n, args)
 }
 

@@ -50,6 +50,26 @@ fn dem_step(bencher: divan::Bencher, n: usize) {
         });
 }
 
+/// The viscous protocol (`visc-1`: γ_v = 1, no contact damping), whose step skips the
+/// dashpot.
+#[divan::bench(args = [10_000, 80_000], sample_count = 5)]
+fn dem_step_viscous(bencher: divan::Bencher, n: usize) {
+    let cfg0 = packing(n);
+    let p = DemParams {
+        dt: 5e-4,
+        gamma_n: 0.0,
+        gamma_viscous: 1.0,
+        limit_damping: false,
+    };
+    bencher
+        .counter(ItemsCount::new(n * STEPS as usize))
+        .with_inputs(|| cfg0.clone())
+        .bench_local_values(|mut cfg| {
+            let mut dem = Dem::new(&cfg, ContactParams::default(), p).unwrap();
+            dem.run(&mut cfg, STEPS, &mut |_| {}).unwrap().steps
+        });
+}
+
 #[divan::bench(args = [10_000, 80_000], sample_count = 5)]
 fn fire_step(bencher: divan::Bencher, n: usize) {
     let cfg0 = packing(n);
