@@ -96,6 +96,9 @@ up() {
     bash -c "munge -n -S '$SOCKET' | unmunge -S '$SOCKET'"
   say "munged up (pid $(cat "$PIDS/munged"))"
 
+  # the node's memory, so that jobs that ask for some (sbatch --mem) can be placed:
+  # MemTotal less 1 GiB for the system, in MB
+  mem_mb=$(awk '/^MemTotal:/ { m = int($2 / 1024) - 1024; print (m > 256 ? m : 256) }' /proc/meminfo)
   cat >"$CONF" <<EOF
 # written by scripts/slurm-local.sh: a one-node cluster without systemd
 ClusterName=amorph-local
@@ -127,7 +130,7 @@ ReturnToService=2
 SlurmdParameters=config_overrides
 KillWait=5
 MinJobAge=600
-NodeName=$NODE NodeAddr=127.0.0.1 CPUs=$cpus State=UNKNOWN
+NodeName=$NODE NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$mem_mb State=UNKNOWN
 PartitionName=local Nodes=$NODE Default=YES MaxTime=INFINITE State=UP
 EOF
 
@@ -138,7 +141,7 @@ EOF
   slurmd -D -f "$CONF" -N "$NODE" </dev/null >>"$STATE/log/slurmd.out" 2>&1 &
   echo $! >"$PIDS/slurmd"
   wait_for 60 "node $NODE idle" node_idle
-  say "slurmd up (pid $(cat "$PIDS/slurmd")); node $NODE idle with $cpus CPUs"
+  say "slurmd up (pid $(cat "$PIDS/slurmd")); node $NODE idle with $cpus CPUs and $mem_mb MB"
   echo "export SLURM_CONF=$CONF"
 }
 

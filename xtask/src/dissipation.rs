@@ -189,9 +189,14 @@ pub fn run(args: &DissipationArgs) -> anyhow::Result<()> {
     };
     let (kx, _) = pick(0);
     let (ry, re) = pick(1);
-    let kmax = kx.iter().copied().fold(0.2, f64::max);
-    let xs: Vec<f64> = (0..=50).map(|i| kmax * i as f64 / 50.0).collect();
     let runs_x: Vec<f64> = all.iter().map(|q| q[0]).collect();
+    let kmax = kx
+        .iter()
+        .chain(&runs_x)
+        .copied()
+        .filter(|k| k.is_finite())
+        .fold(0.2, f64::max);
+    let xs: Vec<f64> = (0..=50).map(|i| kmax * i as f64 / 50.0).collect();
     let runs_y: Vec<f64> = all.iter().map(|q| q[1]).collect();
     let panel = Panel {
         title: format!("⟨ΔE/(A I)⟩ vs ⟨κo⟩, N = {n_ref}, P = 0.41, ε = 15 %"),

@@ -22,6 +22,16 @@ pub struct StudyRun {
     /// Only tabulate the members that have finished (run nothing).
     #[arg(long)]
     pub report: bool,
+    /// With --slurm: the partition (default: the cluster's default partition).
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// With --slurm: the time limit per member (default: the task's estimate).
+    #[arg(long, requires = "slurm")]
+    pub time: Option<String>,
+    /// With --slurm: the memory per member, as sbatch's --mem (default: the task's
+    /// estimate; `none` leaves it to the cluster's default).
+    #[arg(long, requires = "slurm")]
+    pub mem: Option<String>,
 }
 
 /// The `amorph` binary of this workspace, built in release mode.
@@ -54,10 +64,14 @@ pub fn run_study(
         let (path, warnings) = write_sbatch(
             &ens,
             &SlurmOptions {
-                partition: None,
-                time: Some(time.into()),
+                partition: how.partition.clone(),
+                time: Some(how.time.clone().unwrap_or(time.into())),
                 cpus_per_task: Some(1),
-                mem: Some(mem.into()),
+                mem: match how.mem.as_deref() {
+                    Some("none") => None,
+                    Some(m) => Some(m.into()),
+                    None => Some(mem.into()),
+                },
                 exe: amorph_exe()?,
             },
         )
