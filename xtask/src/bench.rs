@@ -32,6 +32,14 @@ pub struct BenchArgs {
     /// Disk–disk kernel variant: half (default) or radii (the reference).
     #[arg(long, default_value = "half")]
     kernel: String,
+    /// Instead of the figures above: relax one random start with amorph and with LAMMPS
+    /// (FIRE, `min_modify norm max`, 2 MPI ranks; needs `lmp` and `mpirun`), back to
+    /// back, and print the ratio of wall times.
+    #[arg(long)]
+    vs_lammps: bool,
+    /// N of the relaxation from random (and of the LAMMPS comparison).
+    #[arg(long, default_value_t = 10_000)]
+    relax_n: usize,
 }
 
 fn kernel_by_name(name: &str) -> anyhow::Result<Kernel> {
@@ -128,6 +136,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         skin: args.skin,
         ..ContactParams::default()
     };
+    if args.vs_lammps {
+        return vs_lammps(args.relax_n, contact);
+    }
     let kernel = kernel_by_name(&args.kernel)?;
     println!("kernel {kernel:?}, skin {}", args.skin);
     println!("| N | threads | µs per disk-step |");
@@ -140,7 +151,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         }
     }
     if !args.no_relax {
-        let n = 10_000;
+        let n = args.relax_n;
         let r_out = r_out_lammps_phi(n, 0.65, 0.85);
         let mut cfg = random_placement(n, (0.45, 0.65), 0.65, r_out, 1)?;
         let t0 = Instant::now();
@@ -158,5 +169,172 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             rep.list_builds
         );
     }
+    Ok(())
+}
+
+/// The LAMMPS deck of the comparison: the model of `amorph_cycle::lammps::model_deck`
+/// without damping, minimised by LAMMPS's FIRE with amorph's FIRE parameters to
+/// ‖F‖_max < f_tol. `fix wall/gran/region` and `fix freeze` act in runs only (a
+/// minimisation with them loses the disks through the wall), so here the wall is the
+/// same Hertz law with LAMMPS's R_eff = R·2r_out/(2r_out − R) written as `fix addforce`
+/// of atom-style variables (which minimisation honours, with the energy it requires), and the
+/// central disk is held by `fix setforce`.
+fn lammps_fire_deck(contact: &ContactParams, r_out: f64, fire: &FireParams) -> String {
+    format!(
+        "dimension 2
+units lj
+atom_style sphere
+boundary f f p
+comm_modify vel yes
+newton off
+read_data start.data
+set type 1 mass 1.0
+pair_style gran/hertz/history {kn:?} NULL 0.0 NULL 0.0 0
+pair_coeff * *
+neighbor 0.3 bin
+group mobile type 1
+group central type 2
+variable R equal {r_out:?}
+variable kw equal {kw:?}
+compute rad all property/atom radius
+variable rr atom sqrt(x*x+y*y)
+variable dl atom (v_rr+c_rad-v_R)*((v_rr+c_rad-v_R)>0)
+variable re atom c_rad*2.0*v_R/(2.0*v_R-c_rad)
+variable fw atom -v_kw*sqrt(v_re*v_dl)*v_dl/v_rr
+variable fx atom v_fw*x
+variable fy atom v_fw*y
+variable ew atom 0.4*v_kw*sqrt(v_re*v_dl)*v_dl*v_dl
+fix wallf mobile addforce v_fx v_fy 0.0 energy v_ew
+fix_modify wallf energy yes
+fix hold central setforce 0.0 0.0 0.0
+fix twod all enforce2d
+timestep {dt:?}
+thermo 5000
+min_style fire
+min_modify norm max tmax {tmax:?} tmin {tmin:?} delaystep {delay} dtgrow {grow:?} dtshrink {shrink:?} alpha0 {a0:?} alphashrink {ashrink:?} halfstepback yes integrator eulerimplicit
+minimize 0.0 {ftol:e} 10000000 20000000
+write_dump mobile custom relaxed.dump id x y vx vy modify sort id format float %.17g
+",
+        kn = contact.kn,
+        kw = contact.wall_kn(),
+        dt = fire.dt_start,
+        tmax = fire.dt_max / fire.dt_start,
+        tmin = fire.dt_min / fire.dt_start,
+        delay = fire.n_delay,
+        grow = fire.f_inc,
+        shrink = fire.f_dec,
+        a0 = fire.alpha_start,
+        ashrink = fire.f_alpha,
+        ftol = fire.f_tol,
+    )
+}
+
+/// `--vs-lammps`: the same random start relaxed by amorph (2 threads) and by LAMMPS
+/// (2 MPI ranks), back to back, with the LAMMPS wall convention.
+fn vs_lammps(n: usize, contact: ContactParams) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        amorph_cycle::lammps::lmp_available(),
+        "--vs-lammps needs LAMMPS: apt-get install lammps"
+    );
+    let contact = ContactParams {
+        wall_reff: amorph_contact::WallReff::Lammps,
+        ..contact
+    };
+    let r_out = r_out_lammps_phi(n, 0.65, 0.85);
+    let start = random_placement(n, (0.45, 0.65), 0.65, r_out, 1)?;
+    let fire = FireParams::default();
+    let dir = crate::root().join("target/bench/vs-lammps");
+    std::fs::create_dir_all(&dir)?;
+    amorph_io::write_lammps_data(&dir.join("start.data"), &start)?;
+
+    let mut cfg = start.clone();
+    let t0 = Instant::now();
+    let rep = relax(&mut cfg, contact, &fire)?;
+    let ours = t0.elapsed().as_secs_f64();
+    let (obs, _) = amorph_contact::observe(&cfg, contact)?;
+
+    let deck = lammps_fire_deck(&contact, r_out, &fire);
+    std::fs::write(dir.join("in.relax"), &deck)?;
+    let t0 = Instant::now();
+    let out = std::process::Command::new("mpirun")
+        .current_dir(&dir)
+        .args(["--allow-run-as-root", "--oversubscribe", "-np", "2", "lmp"])
+        .args(["-in", "in.relax", "-log", "log.lammps", "-nocite"])
+        .output()
+        .map_err(|e| anyhow::anyhow!("cannot run mpirun (apt-get install lammps brings Open MPI): {e}"))?;
+    let theirs = t0.elapsed().as_secs_f64();
+    let log = String::from_utf8_lossy(&out.stdout);
+    anyhow::ensure!(
+        out.status.success(),
+        "LAMMPS failed ({}); see {}/log.lammps",
+        out.status,
+        dir.display()
+    );
+    // "Iterations, force evaluations = 26000 26542" and the final max force component
+    let field = |key: &str| {
+        log.lines()
+            .find(|l| l.trim_start().starts_with(key))
+            .and_then(|l| l.split('=').nth(1))
+            .map(|v| v.split_whitespace().map(str::to_string).collect::<Vec<_>>())
+            .unwrap_or_default()
+    };
+    let iters = field("Iterations, force evaluations");
+    let fmax = field("Force max component initial, final");
+    let theirs_dump = std::fs::read_to_string(dir.join("relaxed.dump"))?;
+    let mut relaxed = start.clone();
+    for a in amorph_cycle::lammps::parse_dump(&theirs_dump).map_err(|e| anyhow::anyhow!(e))? {
+        if a.id >= 1 && a.id <= n {
+            relaxed.pos[a.id - 1] = amorph_contact::DVec2::new(a.x[0], a.x[1]);
+        }
+    }
+    let (obs_l, _) = amorph_contact::observe(&relaxed, contact)?;
+    println!(
+        "\nRelaxation from random, N = {n}, Φ = 0.85 (r_out = {r_out:.3}), to F_max < {:e}, \
+         LAMMPS's wall convention (start in {}):\n",
+        fire.f_tol,
+        dir.display()
+    );
+    println!("| engine | wall time | FIRE steps | force evaluations | F_max at the end (amorph's measure) | E at the end |");
+    println!("|---|---|---|---|---|---|");
+    println!(
+        "| amorph, {} threads | {ours:.2} s | {} | {} | {:.2e} | {:.4} |",
+        rayon::current_num_threads(),
+        rep.steps(),
+        rep.fire.as_ref().map_or(0, |f| f.evaluations),
+        obs.f_max,
+        obs.energy
+    );
+    println!(
+        "| LAMMPS, 2 MPI ranks | {theirs:.2} s | {} | {} | {:.2e} (LAMMPS: max component {}) | {:.4} |",
+        iters.first().map_or("?", String::as_str),
+        iters.get(1).map_or("?", String::as_str),
+        obs_l.f_max,
+        fmax.get(1).map_or("?", String::as_str),
+        obs_l.energy
+    );
+    // LAMMPS's own breakdown: "Pair | min | avg | max | %varavg | %total"
+    let section = |name: &str| {
+        log.lines()
+            .find(|l| l.starts_with(name) && l.contains('|'))
+            .and_then(|l| l.split('|').nth(2))
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    let (pair, neigh, comm, modify, other) = (
+        section("Pair"),
+        section("Neigh"),
+        section("Comm"),
+        section("Modify"),
+        section("Other"),
+    );
+    println!(
+        "\nLAMMPS's breakdown (avg over ranks): Pair {pair:.2} s, Neigh {neigh:.2} s, Comm {comm:.2} s, \
+         Modify {modify:.2} s (the wall as atom-style variables), Other {other:.2} s"
+    );
+    println!(
+        "ratio (LAMMPS / amorph wall time): {:.2}; without LAMMPS's wall (its Modify share): {:.2}",
+        theirs / ours,
+        (theirs - modify) / ours
+    );
     Ok(())
 }
