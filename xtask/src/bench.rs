@@ -261,7 +261,9 @@ fn vs_lammps(n: usize, contact: ContactParams) -> anyhow::Result<()> {
         .args(["--allow-run-as-root", "--oversubscribe", "-np", "2", "lmp"])
         .args(["-in", "in.relax", "-log", "log.lammps", "-nocite"])
         .output()
-        .map_err(|e| anyhow::anyhow!("cannot run mpirun (apt-get install lammps brings Open MPI): {e}"))?;
+        .map_err(|e| {
+            anyhow::anyhow!("cannot run mpirun (apt-get install lammps brings Open MPI): {e}")
+        })?;
     let theirs = t0.elapsed().as_secs_f64();
     let log = String::from_utf8_lossy(&out.stdout);
     anyhow::ensure!(
@@ -294,7 +296,9 @@ fn vs_lammps(n: usize, contact: ContactParams) -> anyhow::Result<()> {
         fire.f_tol,
         dir.display()
     );
-    println!("| engine | wall time | FIRE steps | force evaluations | F_max at the end (amorph's measure) | E at the end |");
+    println!(
+        "| engine | wall time | FIRE steps | force evaluations | F_max at the end (amorph's measure) | E at the end |"
+    );
     println!("|---|---|---|---|---|---|");
     println!(
         "| amorph, {} threads | {ours:.2} s | {} | {} | {:.2e} | {:.4} |",

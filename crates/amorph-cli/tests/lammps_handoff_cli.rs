@@ -134,6 +134,21 @@ fn a_cycle_handed_to_lammps_gives_our_results() {
     let t_lmp = lmp(Path::new(&deck));
     let theirs_dir = s("theirs");
     ok(&["analyze", &deck, "--out", &theirs_dir, "--quiet"]);
+    // analysing the same deck again replaces its analysis, to the same bytes; an
+    // `amorph cycle` run directory is refused and left as it was
+    let first = std::fs::read(Path::new(&theirs_dir).join("results.json")).unwrap();
+    ok(&["analyze", &deck, "--out", &theirs_dir, "--quiet"]);
+    assert_eq!(
+        first,
+        std::fs::read(Path::new(&theirs_dir).join("results.json")).unwrap()
+    );
+    let before = std::fs::read(Path::new(&ours_dir).join("results.json")).unwrap();
+    let e = fails(&["analyze", &deck, "--out", &ours_dir]);
+    assert!(e.contains("would overwrite"), "{e}");
+    assert_eq!(
+        before,
+        std::fs::read(Path::new(&ours_dir).join("results.json")).unwrap()
+    );
 
     let (ours, theirs) = (
         results(Path::new(&ours_dir)),

@@ -345,6 +345,45 @@ pub fn write_deck(dir: &Path, cfg: &Config, deck: &Deck) -> Result<(), HandoffEr
     Ok(())
 }
 
+/// The record of the deck an analysis directory holds (written by [`analyse_deck`]).
+const ANALYSED_DECK: &str = "lammps-deck.json";
+
+/// An analysis goes into a new or empty directory, or replaces an analysis of the same
+/// deck (the same inputs give the same files); anything else (an `amorph cycle` run, an
+/// analysis of another deck, unrelated files) would be overwritten, so it is refused.
+fn check_analysis_dir(out: &Path, deck: &Deck) -> Result<(), HandoffError> {
+    let Ok(mut entries) = std::fs::read_dir(out) else {
+        if out.exists() {
+            return Err(HandoffError::Directory(format!(
+                "{} is not a directory: give a new or empty directory for the analysis",
+                out.display()
+            )));
+        }
+        return Ok(());
+    };
+    let Some(first) = entries.next() else {
+        return Ok(());
+    };
+    let record = out.join(ANALYSED_DECK);
+    if let Ok(bytes) = std::fs::read(&record) {
+        return match serde_json::from_slice::<Deck>(&bytes) {
+            Ok(d) if d == *deck => Ok(()),
+            _ => Err(HandoffError::Directory(format!(
+                "{} holds the analysis of another deck ({}); analysing this one there would mix the two: give a new or empty directory",
+                out.display(),
+                record.display()
+            ))),
+        };
+    }
+    let name = first
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Err(HandoffError::Directory(format!(
+        "{} is not empty (it holds {name:?}, …) and is not an analysis of this deck; `amorph analyze` writes results.json, profiles/ and configs/ there and would overwrite them: give a new or empty directory",
+        out.display()
+    )))
+}
+
 /// Read and check `dir/amorph-deck.json`.
 pub fn read_deck(dir: &Path) -> Result<Deck, HandoffError> {
     let path = dir.join(DECK_FILE);
@@ -608,6 +647,7 @@ pub fn read_states(
 /// energy books (`energies`) are complete.
 pub fn analyse_deck(dir: &Path, out: &Path) -> Result<CycleResults, HandoffError> {
     let deck = read_deck(dir)?;
+    check_analysis_dir(out, &deck)?;
     let states = read_states(dir, &deck)?;
     let c = deck.contact;
     let observed: Vec<_> = states
@@ -715,7 +755,7 @@ pub fn analyse_deck(dir: &Path, out: &Path) -> Result<CycleResults, HandoffError
         )?;
     }
     let json = serde_json::to_vec_pretty(&deck).map_err(|e| io::IoError::Encode(e.to_string()))?;
-    io::write_atomic(&out.join("lammps-deck.json"), &json)?;
+    io::write_atomic(&out.join(ANALYSED_DECK), &json)?;
     let json =
         serde_json::to_vec_pretty(&results).map_err(|e| io::IoError::Encode(e.to_string()))?;
     io::write_atomic(&out.join("results.json"), &json)?;
