@@ -561,7 +561,10 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
     ] {
         match run_cycle(&other_params, &dir, true, &mut go) {
             Err(e @ CycleError::ParamsMismatch { .. }) => {
-                assert!(e.to_string().contains("different parameters"), "{e}")
+                let m = e.to_string();
+                assert!(m.contains("different parameters"), "{m}");
+                // and says which
+                assert!(m.contains("pack.seed:") || m.contains("inflations:"), "{m}");
             }
             other => panic!("expected a ParamsMismatch error, got {other:?}"),
         }
@@ -594,4 +597,14 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
         read(&reference.dir.join("results.json")),
         "resumed results.json differs from the uninterrupted run"
     );
+    // the finished run resumed with other inflations: refused, results.json kept (its
+    // stages would be computed and its results replaced by theirs)
+    let before = read(&dir.join("results.json"));
+    match run_cycle(&params(N, REF_SEED, P_HIGH, &[0.2]), &dir, true, &mut go) {
+        Err(e @ CycleError::ParamsMismatch { .. }) => {
+            assert!(e.to_string().contains("inflations:"), "{e}")
+        }
+        other => panic!("expected a ParamsMismatch error, got {other:?}"),
+    }
+    assert_eq!(read(&dir.join("results.json")), before);
 }

@@ -93,12 +93,14 @@ pub enum CycleError {
     /// A checkpoint was made with other parameters than this run's (so resuming from it
     /// would mix two runs).
     #[error(
-        "checkpoint {} was made with different parameters, so resuming from it would mix two runs; use another run directory, or delete this one to start over",
+        "{} was made with different parameters ({differences}), so resuming from it would mix two runs; resume with the run's own parameters, use another run directory, or delete this one to start over",
         path.display()
     )]
     ParamsMismatch {
         /// The checkpoint.
         path: PathBuf,
+        /// What differs: `key: checkpoint's value → this run's value`, the first few.
+        differences: String,
     },
     /// Another process writes the run directory, or its lock cannot be taken.
     #[error("{0}")]
@@ -327,7 +329,10 @@ impl Ctx<'_, '_> {
             ..p.params.clone()
         } == *self.params;
         if !same {
-            return Err(CycleError::ParamsMismatch { path });
+            return Err(CycleError::ParamsMismatch {
+                differences: param_differences(&p.params, self.params),
+                path,
+            });
         }
         let _ = (self.events)(&CycleEvent::Note(&format!(
             "stage {stage}: resuming its damped relaxation at step {} of radius change {}",
@@ -363,7 +368,22 @@ impl Ctx<'_, '_> {
             } == *self.params
         };
         if !same {
-            return Err(CycleError::ParamsMismatch { path });
+            // only what the comparison looked at
+            let then = if stage == "prepared" {
+                CycleParams {
+                    pack: c.params.pack.clone(),
+                    ..self.params.clone()
+                }
+            } else {
+                CycleParams {
+                    cycles: self.params.cycles,
+                    ..c.params.clone()
+                }
+            };
+            return Err(CycleError::ParamsMismatch {
+                differences: param_differences(&then, self.params),
+                path,
+            });
         }
         let _ = (self.events)(&CycleEvent::Resumed(stage));
         Ok(Some(c))
@@ -531,6 +551,59 @@ impl Ctx<'_, '_> {
     }
 }
 
+/// The parameters in which `then` (a checkpoint's) and `now` differ, as
+/// `pack.pressure_search: "Bracket" → "Enthalpy"` (dotted paths of their JSON form; the
+/// first four, and how many more).
+fn param_differences(then: &CycleParams, now: &CycleParams) -> String {
+    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+        use serde_json::Value::Object;
+        match (a, b) {
+            (Object(x), Object(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                let null = serde_json::Value::Null;
+                for k in keys {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    walk(
+                        &p,
+                        x.get(k).unwrap_or(&null),
+                        y.get(k).unwrap_or(&null),
+                        out,
+                    );
+                }
+            }
+            _ if a != b => {
+                let show = |v: &serde_json::Value| {
+                    if v.is_null() {
+                        "(absent)".to_string()
+                    } else {
+                        v.to_string()
+                    }
+                };
+                out.push(format!("{path}: {} → {}", show(a), show(b)))
+            }
+            _ => {}
+        }
+    }
+    let (Ok(a), Ok(b)) = (serde_json::to_value(then), serde_json::to_value(now)) else {
+        return "unknown".into();
+    };
+    let mut out = Vec::new();
+    walk("", &a, &b, &mut out);
+    let more = out.len().saturating_sub(4);
+    out.truncate(4);
+    let mut s = out.join("; ");
+    if more > 0 {
+        s.push_str(&format!("; and {more} more"));
+    }
+    s
+}
+
 fn energy_of(cfg: &Config, params: &CycleParams) -> Result<Observables, CycleError> {
     Ok(observe(cfg, params.pack.contact)?.0)
 }
@@ -659,6 +732,25 @@ pub fn run_cycle(
                 "removed {removed} temporary file(s) left by an interrupted write in {}",
                 dir.display()
             )));
+        }
+    }
+    // a finished run resumed with other parameters would compute the new stages and
+    // replace its results.json with theirs: refused (more cycles extend the run)
+    if resume && let Ok(bytes) = std::fs::read(dir.join("results.json")) {
+        let old = serde_json::from_slice::<serde_json::Value>(&bytes)
+            .ok()
+            .and_then(|v| serde_json::from_value::<CycleParams>(v.get("params")?.clone()).ok());
+        if let Some(old) = old {
+            let old = CycleParams {
+                cycles: params.cycles,
+                ..old
+            };
+            if old != *params {
+                return Err(CycleError::ParamsMismatch {
+                    differences: param_differences(&old, params),
+                    path: dir.join("results.json"),
+                });
+            }
         }
     }
     for sub in ["checkpoints", "configs", "profiles", "dissipation"] {
