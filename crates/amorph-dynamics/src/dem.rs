@@ -450,17 +450,32 @@ impl Dem {
         self.ff.set_r_out(cfg.r_out);
         let t0 = Instant::now();
         let n = cfg.n();
-        let (mut sums, mut done, builds0, tally0, secs0) = match resume {
+        // list builds of this run: those since `builds0`, plus those before a resume
+        let (mut sums, mut done, (builds0, carried), tally0, secs0) = match resume {
             Some(s) => {
                 self.restore(cfg, s)?;
-                let builds0 = self.ff.neighbour_list().builds() - s.list_builds;
-                (self.state_sums(), s.step, builds0, s.tally_start, s.seconds)
+                // (the restore's own build is not one of the run's)
+                let builds0 = self.ff.neighbour_list().builds();
+                let sums = self.state_sums();
+                (
+                    sums,
+                    s.step,
+                    (builds0, s.list_builds),
+                    s.tally_start,
+                    s.seconds,
+                )
             }
             None => {
                 let builds0 = self.ff.neighbour_list().builds();
                 let tally0 = self.tally_sums();
                 // setup, as LAMMPS's `run`: forces at the current (x, v)
-                (on_pool(|| self.setup(&cfg.pos)), 0, builds0, tally0, 0.0)
+                (
+                    on_pool(|| self.setup(&cfg.pos)),
+                    0,
+                    (builds0, 0),
+                    tally0,
+                    0.0,
+                )
             }
         };
         let report = |me: &Dem, done: u64, s: &Sums| {
@@ -473,7 +488,7 @@ impl Dem {
                 energy: me.totals.energy,
                 dissipated_normal: t[0] - tally0[0],
                 dissipated_viscous: t[1] - tally0[1],
-                list_builds: me.ff.neighbour_list().builds() - builds0,
+                list_builds: me.ff.neighbour_list().builds() - builds0 + carried,
                 seconds: secs0 + t0.elapsed().as_secs_f64(),
             }
         };
@@ -484,7 +499,7 @@ impl Dem {
                 && done > 0
                 && last_snapshot.elapsed().as_secs_f64() >= sn.every_secs
             {
-                let builds = self.ff.neighbour_list().builds() - builds0;
+                let builds = self.ff.neighbour_list().builds() - builds0 + carried;
                 let secs = secs0 + t0.elapsed().as_secs_f64();
                 (sn.save)(&self.snapshot(cfg, done, tally0, builds, secs))
                     .map_err(DynamicsError::Snapshot)?;
@@ -533,7 +548,7 @@ impl Dem {
             && done > 0
             && t0.elapsed().as_secs_f64() >= sn.every_secs
         {
-            let builds = self.ff.neighbour_list().builds() - builds0;
+            let builds = self.ff.neighbour_list().builds() - builds0 + carried;
             let secs = secs0 + t0.elapsed().as_secs_f64();
             (sn.save)(&self.snapshot(cfg, done, tally0, builds, secs))
                 .map_err(DynamicsError::Snapshot)?;
