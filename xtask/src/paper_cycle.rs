@@ -38,7 +38,9 @@ fn out_dir() -> PathBuf {
     crate::root().join("target/paper")
 }
 
-fn progress_printer() -> impl FnMut(&CycleEvent) -> ControlFlow<()> {
+/// Prints stages, notes (a resumed damped leg among them) and, at most every
+/// `every_secs` seconds, a relaxation's progress.
+pub(crate) fn progress_printer_every(every_secs: f64) -> impl FnMut(&CycleEvent) -> ControlFlow<()> {
     let mut last = Instant::now();
     move |ev| {
         match ev {
@@ -52,7 +54,7 @@ fn progress_printer() -> impl FnMut(&CycleEvent) -> ControlFlow<()> {
                 energy,
                 f_max,
             }) => {
-                if last.elapsed().as_secs_f64() > 10.0 {
+                if last.elapsed().as_secs_f64() > every_secs {
                     eprintln!("    {stage}: step {step}, F_max {f_max:.2e}, E {energy:.6e}");
                     last = Instant::now();
                 }
@@ -68,7 +70,7 @@ fn run(params: &CycleParams, dir: &Path, fresh: bool) -> anyhow::Result<(CycleRe
     }
     let resume = dir.join("checkpoints").exists();
     let t0 = Instant::now();
-    let mut printer = progress_printer();
+    let mut printer = progress_printer_every(10.0);
     let res = run_cycle(params, dir, resume, &mut printer).or_else(|e| match e {
         e @ amorph_cycle::CycleError::ParamsMismatch { .. } => {
             eprintln!("  {e}: starting afresh");

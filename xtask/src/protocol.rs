@@ -340,9 +340,9 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 }
                 let resume = dir.join("checkpoints").exists();
                 eprintln!("protocol: {} seed {seed} (N = {n}) ...", g.name);
-                let res = run_cycle(&params, &dir, resume, &mut |_| {
-                    std::ops::ControlFlow::Continue(())
-                })
+                // long runs (a damped leg at N = 80,000 takes hours) say where they are
+                let mut printer = crate::paper_cycle::progress_printer_every(60.0);
+                let res = run_cycle(&params, &dir, resume, &mut printer)
                 .with_context(|| format!("{} seed {seed}", g.name))?;
                 if !ck.exists() {
                     // atomically: another process of the study may be reading it
