@@ -40,7 +40,9 @@ fn out_dir() -> PathBuf {
 
 /// Prints stages, notes (a resumed damped leg among them) and, at most every
 /// `every_secs` seconds, a relaxation's progress.
-pub(crate) fn progress_printer_every(every_secs: f64) -> impl FnMut(&CycleEvent) -> ControlFlow<()> {
+pub(crate) fn progress_printer_every(
+    every_secs: f64,
+) -> impl FnMut(&CycleEvent) -> ControlFlow<()> {
     let mut last = Instant::now();
     move |ev| {
         match ev {

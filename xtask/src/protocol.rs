@@ -343,7 +343,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 // long runs (a damped leg at N = 80,000 takes hours) say where they are
                 let mut printer = crate::paper_cycle::progress_printer_every(60.0);
                 let res = run_cycle(&params, &dir, resume, &mut printer)
-                .with_context(|| format!("{} seed {seed}", g.name))?;
+                    .with_context(|| format!("{} seed {seed}", g.name))?;
                 if !ck.exists() {
                     // atomically: another process of the study may be reading it
                     std::fs::create_dir_all(shared.join("checkpoints"))?;
