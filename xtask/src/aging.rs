@@ -333,7 +333,8 @@ pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
         ),
     }
     let stem = out.join(&name);
-    std::fs::write(stem.with_extension("md"), &md)?;
+    // not with_extension: the name holds ε with a decimal point
+    std::fs::write(out.join(format!("{name}.md")), &md)?;
     std::fs::write(out.join(format!("{name}-runs.csv")), &csv)?;
 
     let (lx, lyv, le): (Vec<f64>, Vec<f64>, Vec<f64>) = {

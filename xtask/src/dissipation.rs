@@ -17,7 +17,7 @@ use std::fmt::Write as _;
 use amorph_cycle::CycleResults;
 use amorph_ensemble::{gather, write_summary};
 
-use crate::plot::{Panel, Series, plot_panels};
+use crate::plot::{Panel, Series};
 use crate::protocol::mean_se;
 
 /// Arguments of `cargo xtask dissipation`.
@@ -172,12 +172,6 @@ pub fn run(args: &DissipationArgs) -> anyhow::Result<()> {
         fmte(stats(&all, 2)),
         all.iter().filter(|q| q[1] > 0.0).count()
     );
-    let out = crate::root().join("target/paper");
-    std::fs::create_dir_all(&out)?;
-    let stem = out.join(format!("dissipation-n{n_ref}"));
-    std::fs::write(stem.with_extension("md"), &md)?;
-    std::fs::write(out.join(format!("dissipation-n{n_ref}-runs.csv")), &csv)?;
-
     let pick = |k: usize| -> (Vec<f64>, Vec<f64>) {
         per_g
             .iter()
@@ -212,14 +206,14 @@ pub fn run(args: &DissipationArgs) -> anyhow::Result<()> {
             xs.iter().map(|k| k * k).collect(),
         )],
     };
-    plot_panels(&stem, &[panel], 1)?;
-    println!("{md}");
-    println!(
-        "wrote {0}.md, {0}-runs.csv, {0}.{{svg,png}}; summary in {1}",
-        stem.display(),
-        ens.dir.display()
-    );
-    Ok(())
+    crate::study::write_report(
+        &format!("dissipation-n{n_ref}"),
+        &md,
+        &csv,
+        &[panel],
+        1,
+        &ens,
+    )
 }
 
 #[cfg(test)]

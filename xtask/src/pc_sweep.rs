@@ -20,7 +20,7 @@ use std::fmt::Write as _;
 
 use amorph_ensemble::{Ensemble, gather, member_values, write_summary};
 
-use crate::plot::{Panel, Series, plot_panels};
+use crate::plot::{Panel, Series};
 
 /// Arguments of `cargo xtask pc-sweep`.
 #[derive(clap::Args, Clone, Debug)]
@@ -249,20 +249,6 @@ fn tabulate(ens: &Ensemble, n: usize, args: &PcSweepArgs) -> anyhow::Result<()> 
             "ΔE/E_b does not fall from the lowest to the highest pressure: no transition to locate.\n",
         ),
     }
-    let out = crate::root().join("target/paper");
-    std::fs::create_dir_all(&out)?;
-    let stem = out.join(format!(
-        "pc-sweep-{name}",
-        name = ens.dir.file_name().unwrap().to_string_lossy()
-    ));
-    std::fs::write(stem.with_extension("md"), &md)?;
-    std::fs::write(
-        out.join(format!(
-            "{}-runs.csv",
-            stem.file_name().unwrap().to_string_lossy()
-        )),
-        &csv,
-    )?;
 
     let series = |k: usize, log: bool| {
         let mut y = Vec::new();
@@ -302,8 +288,14 @@ fn tabulate(ens: &Ensemble, n: usize, args: &PcSweepArgs) -> anyhow::Result<()> 
             vec![lo, hi],
         ));
     }
-    plot_panels(
-        &stem,
+    let name = format!(
+        "pc-sweep-{}",
+        ens.dir.file_name().unwrap().to_string_lossy()
+    );
+    crate::study::write_report(
+        &name,
+        &md,
+        &csv,
         &[
             p0,
             panel("ΔP/P_b", "log10 ⟨ΔP/P_b⟩", series(1, true)),
@@ -311,14 +303,8 @@ fn tabulate(ens: &Ensemble, n: usize, args: &PcSweepArgs) -> anyhow::Result<()> 
             panel("κo", "κo", series(3, false)),
         ],
         2,
-    )?;
-    println!("{md}");
-    println!(
-        "wrote {0}.md, {0}-runs.csv, {0}.{{svg,png}}; summary in {1}",
-        stem.display(),
-        ens.dir.display()
-    );
-    Ok(())
+        ens,
+    )
 }
 
 #[cfg(test)]

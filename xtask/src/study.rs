@@ -9,6 +9,8 @@ use amorph_ensemble::{
 };
 use anyhow::Context;
 
+use crate::plot::{Panel, plot_panels};
+
 /// How a study's members are run.
 #[derive(clap::Args, Clone, Debug)]
 pub struct StudyRun {
@@ -123,4 +125,30 @@ pub fn run_study(
         }
     }
     Ok(Some(ens))
+}
+
+/// A study's outputs under `target/paper/`: `NAME.md` (the table), `NAME-runs.csv` (every
+/// run), `NAME.{svg,png}` (the panels, `cols` wide); prints the table and what was written.
+pub fn write_report(
+    name: &str,
+    md: &str,
+    csv: &str,
+    panels: &[Panel],
+    cols: usize,
+    ens: &Ensemble,
+) -> anyhow::Result<()> {
+    let out = crate::root().join("target/paper");
+    std::fs::create_dir_all(&out)?;
+    let stem = out.join(name);
+    // not with_extension: names hold numbers with a decimal point (eps0.15)
+    std::fs::write(out.join(format!("{name}.md")), md)?;
+    std::fs::write(out.join(format!("{name}-runs.csv")), csv)?;
+    plot_panels(&stem, panels, cols)?;
+    println!("{md}");
+    println!(
+        "wrote {0}.md, {0}-runs.csv, {0}.{{svg,png}}; summary in {1}",
+        stem.display(),
+        ens.dir.display()
+    );
+    Ok(())
 }

@@ -19,7 +19,7 @@ use wide::f64x2;
 
 use crate::config::ContactError;
 use crate::field::{ForceField, Totals, reduce_partials};
-use crate::neighbour::CHUNK;
+use crate::neighbour::{CHUNK, ChunkList};
 
 /// Normal damping of the contact law (LAMMPS `gran/hertz/history`'s γ_n).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -202,6 +202,33 @@ fn damped_stream<const LOCAL: bool, const DASH: bool>(
     (e[0] + e[1], v[0] + v[1])
 }
 
+/// (Σ δ F_el, Σ ℓ F_el) of a chunk's local pairs and of its entries across chunks.
+type StreamSums = ((f64, f64), (f64, f64));
+
+/// A chunk's two damped streams: its local pairs, then its entries across chunks.
+#[inline(always)]
+fn chunk_streams<const DASH: bool>(
+    lch: &ChunkList,
+    mine: (&[DVec2], &[DVec2]),
+    all: (&[DVec2], &[DVec2]),
+    g: f64,
+    limit: bool,
+    (fch, dch): (&mut [DVec2], &mut [DVec2]),
+) -> StreamSums {
+    let local = damped_stream::<true, DASH>(
+        &lch.loc_ij,
+        &lch.loc_coef,
+        mine,
+        all,
+        g,
+        limit,
+        (&mut *fch, &mut *dch),
+    );
+    let remote =
+        damped_stream::<false, DASH>(&lch.rem_ij, &lch.rem_coef, mine, all, g, limit, (fch, dch));
+    (local, remote)
+}
+
 impl ForceField {
     /// Forces of the damped contact law at positions `pos` and velocities `vel`: the
     /// elastic (Hertz) part into `elastic`, the dashpot part into `dashpot` (the total
@@ -329,52 +356,12 @@ impl ForceField {
                     .fold(0.0f64, |mx, (a, b)| mx.max((*a - *b).length_squared()));
                 fch.fill(DVec2::ZERO);
                 dch.fill(DVec2::ZERO);
-                let (loc, rem) = ((&lch.loc_ij, &lch.loc_coef), (&lch.rem_ij, &lch.rem_coef));
-                let pv = (pch, vch);
-                let all = (pos, vel);
+                let out = (&mut *fch, &mut *dch);
+                // no dashpot (g = 0): its forces are zero, so neither read nor write them
                 let ((e1, v1), (e2, v2)) = if g == 0.0 {
-                    // no dashpot: the forces are zero, so neither read nor write them
-                    (
-                        damped_stream::<true, false>(
-                            loc.0,
-                            loc.1,
-                            pv,
-                            all,
-                            g,
-                            limit,
-                            (&mut *fch, &mut *dch),
-                        ),
-                        damped_stream::<false, false>(
-                            rem.0,
-                            rem.1,
-                            pv,
-                            all,
-                            g,
-                            limit,
-                            (&mut *fch, &mut *dch),
-                        ),
-                    )
+                    chunk_streams::<false>(lch, (pch, vch), (pos, vel), g, limit, out)
                 } else {
-                    (
-                        damped_stream::<true, true>(
-                            loc.0,
-                            loc.1,
-                            pv,
-                            all,
-                            g,
-                            limit,
-                            (&mut *fch, &mut *dch),
-                        ),
-                        damped_stream::<false, true>(
-                            rem.0,
-                            rem.1,
-                            pv,
-                            all,
-                            g,
-                            limit,
-                            (&mut *fch, &mut *dch),
-                        ),
-                    )
+                    chunk_streams::<true>(lch, (pch, vch), (pos, vel), g, limit, out)
                 };
                 *part = (0.4 * e1 + 0.2 * e2, v1 + 0.5 * v2, moved);
             });

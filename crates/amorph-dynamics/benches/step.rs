@@ -32,13 +32,13 @@ fn packing(n: usize) -> Config {
     cfg
 }
 
-#[divan::bench(args = [10_000, 80_000], sample_count = 5)]
-fn dem_step(bencher: divan::Bencher, n: usize) {
+/// `STEPS` damped steps with `gamma_n`, `gamma_viscous` (dt = 5·10⁻⁴) on the packing.
+fn bench_dem(bencher: divan::Bencher, n: usize, gamma_n: f64, gamma_viscous: f64) {
     let cfg0 = packing(n);
     let p = DemParams {
         dt: 5e-4,
-        gamma_n: 500.0,
-        gamma_viscous: 0.5,
+        gamma_n,
+        gamma_viscous,
         limit_damping: false,
     };
     bencher
@@ -50,24 +50,16 @@ fn dem_step(bencher: divan::Bencher, n: usize) {
         });
 }
 
+#[divan::bench(args = [10_000, 80_000], sample_count = 5)]
+fn dem_step(bencher: divan::Bencher, n: usize) {
+    bench_dem(bencher, n, 500.0, 0.5);
+}
+
 /// The viscous protocol (`visc-1`: γ_v = 1, no contact damping), whose step skips the
 /// dashpot.
 #[divan::bench(args = [10_000, 80_000], sample_count = 5)]
 fn dem_step_viscous(bencher: divan::Bencher, n: usize) {
-    let cfg0 = packing(n);
-    let p = DemParams {
-        dt: 5e-4,
-        gamma_n: 0.0,
-        gamma_viscous: 1.0,
-        limit_damping: false,
-    };
-    bencher
-        .counter(ItemsCount::new(n * STEPS as usize))
-        .with_inputs(|| cfg0.clone())
-        .bench_local_values(|mut cfg| {
-            let mut dem = Dem::new(&cfg, ContactParams::default(), p).unwrap();
-            dem.run(&mut cfg, STEPS, &mut |_| {}).unwrap().steps
-        });
+    bench_dem(bencher, n, 0.0, 1.0);
 }
 
 #[divan::bench(args = [10_000, 80_000], sample_count = 5)]
