@@ -180,21 +180,13 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
 /// of atom-style variables (which minimisation honours, with the energy it requires), and the
 /// central disk is held by `fix setforce`.
 fn lammps_fire_deck(contact: &ContactParams, r_out: f64, fire: &FireParams) -> String {
-    format!(
-        "dimension 2
-units lj
-atom_style sphere
-boundary f f p
-comm_modify vel yes
-newton off
-read_data start.data
-set type 1 mass 1.0
-pair_style gran/hertz/history {kn:?} NULL 0.0 NULL 0.0 0
-pair_coeff * *
-neighbor 0.3 bin
-group mobile type 1
-group central type 2
-variable R equal {r_out:?}
+    let undamped = amorph_packing::DemParams {
+        gamma_n: 0.0,
+        ..Default::default()
+    };
+    let mut s = amorph_cycle::lammps::model_head("start.data", contact, &undamped);
+    s.push_str(&format!(
+        "variable R equal {r_out:?}
 variable kw equal {kw:?}
 compute rad all property/atom radius
 variable rr atom sqrt(x*x+y*y)
@@ -215,7 +207,6 @@ min_modify norm max tmax {tmax:?} tmin {tmin:?} delaystep {delay} dtgrow {grow:?
 minimize 0.0 {ftol:e} 10000000 20000000
 write_dump mobile custom relaxed.dump id x y vx vy modify sort id format float %.17g
 ",
-        kn = contact.kn,
         kw = contact.wall_kn(),
         dt = fire.dt_start,
         tmax = fire.dt_max / fire.dt_start,
@@ -226,7 +217,8 @@ write_dump mobile custom relaxed.dump id x y vx vy modify sort id format float %
         a0 = fire.alpha_start,
         ashrink = fire.f_alpha,
         ftol = fire.f_tol,
-    )
+    ));
+    s
 }
 
 /// `--vs-lammps`: the same random start relaxed by amorph (2 threads) and by LAMMPS

@@ -23,18 +23,17 @@ pub fn lmp_available() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
-/// The shared head of every deck: the model (module docs) on the data file `data`, with
-/// the contact law's k_n (the wall's is k_n × `wall_kn_factor`) and the damping of `p`,
-/// and the wall of radius `r_out`.
-pub fn model_deck(data: &str, contact: &ContactParams, p: &DemParams, r_out: f64) -> String {
-    let kn = contact.kn;
-    let kn_wall = contact.wall_kn();
+/// The disks and their contact law, common to every deck: `atom_style sphere` in 2D from
+/// the data file `data`, unit masses, `gran/hertz/history` with k_n and the normal damping
+/// of `p` (frictionless), the neighbour list, and the groups `mobile` (type 1) and
+/// `central` (type 2). No wall, integrator or time step: what follows decides those.
+pub fn model_head(data: &str, contact: &ContactParams, p: &DemParams) -> String {
     let limit = if p.limit_damping {
         " limit_damping"
     } else {
         ""
     };
-    let mut s = format!(
+    format!(
         "dimension 2
 units lj
 atom_style sphere
@@ -48,7 +47,25 @@ pair_coeff * *
 neighbor 0.3 bin
 group mobile type 1
 group central type 2
-region wall cylinder z 0 0 {r_out:?} INF INF side in units box
+",
+        kn = contact.kn,
+        gn = p.gamma_n,
+    )
+}
+
+/// The shared head of every dynamics deck: [`model_head`], the outer wall of radius
+/// `r_out` (`fix wall/gran/region`, k_n × `wall_kn_factor`, the same damping), the central
+/// disk frozen, `nve/sphere`, 2D, the time step of `p`, and `fix viscous` when γ_v > 0.
+pub fn model_deck(data: &str, contact: &ContactParams, p: &DemParams, r_out: f64) -> String {
+    let kn_wall = contact.wall_kn();
+    let limit = if p.limit_damping {
+        " limit_damping"
+    } else {
+        ""
+    };
+    let mut s = model_head(data, contact, p);
+    s.push_str(&format!(
+        "region wall cylinder z 0 0 {r_out:?} INF INF side in units box
 fix w mobile wall/gran/region hertz/history {kn_wall:?} NULL {gn:?} NULL 0.0 0 region wall{limit}
 fix frz central freeze
 fix int all nve/sphere
@@ -57,7 +74,7 @@ timestep {dt:?}
 ",
         gn = p.gamma_n,
         dt = p.dt,
-    );
+    ));
     if p.gamma_viscous > 0.0 {
         s.push_str(&format!("fix visc mobile viscous {:?}\n", p.gamma_viscous));
     }
