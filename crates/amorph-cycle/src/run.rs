@@ -324,16 +324,7 @@ impl Ctx<'_, '_> {
                 p.stage
             )));
         }
-        let same = CycleParams {
-            cycles: self.params.cycles,
-            ..p.params.clone()
-        } == *self.params;
-        if !same {
-            return Err(CycleError::ParamsMismatch {
-                differences: param_differences(&p.params, self.params),
-                path,
-            });
-        }
+        same_run(&p.params, self.params, false, &path)?;
         let _ = (self.events)(&CycleEvent::Note(&format!(
             "stage {stage}: resuming its damped relaxation at step {} of radius change {}",
             p.dem.step,
@@ -348,8 +339,6 @@ impl Ctx<'_, '_> {
             return Ok(None);
         }
         let c: Checkpoint = io::read_cbor_versioned(&path, CHECKPOINT_KIND, CHECKPOINT_VERSION)?;
-        // the prepared packing depends on the preparation's parameters only, so runs that
-        // differ in what follows (dynamics, inflations) can share it
         if c.stage != stage {
             return Err(CycleError::Directory(format!(
                 "checkpoint {} holds stage {:?}, not {stage:?} (a file was swapped or renamed); delete it to recompute that stage",
@@ -357,34 +346,7 @@ impl Ctx<'_, '_> {
                 c.stage
             )));
         }
-        // and a stage's result does not depend on how many cycles follow it, so a run
-        // resumed with more cycles extends the one it finds
-        let same = if stage == "prepared" {
-            c.params.pack == self.params.pack
-        } else {
-            CycleParams {
-                cycles: self.params.cycles,
-                ..c.params.clone()
-            } == *self.params
-        };
-        if !same {
-            // only what the comparison looked at
-            let then = if stage == "prepared" {
-                CycleParams {
-                    pack: c.params.pack.clone(),
-                    ..self.params.clone()
-                }
-            } else {
-                CycleParams {
-                    cycles: self.params.cycles,
-                    ..c.params.clone()
-                }
-            };
-            return Err(CycleError::ParamsMismatch {
-                differences: param_differences(&then, self.params),
-                path,
-            });
-        }
+        same_run(&c.params, self.params, stage == "prepared", &path)?;
         let _ = (self.events)(&CycleEvent::Resumed(stage));
         Ok(Some(c))
     }
@@ -549,6 +511,38 @@ impl Ctx<'_, '_> {
         self.check_stop(stage, t0.elapsed().as_secs_f64())?;
         Ok((reports, work))
     }
+}
+
+/// Whether what was stored at `path` with `stored` serves a run with `now`: the same
+/// parameters but `cycles` (a stage's result does not depend on how many cycles follow
+/// it, so a run resumed with more cycles extends the one it finds), or with `pack_only`
+/// the same `pack` (the prepared packing depends on the preparation alone, so runs that
+/// differ in what follows can share it). Otherwise an error naming the differences.
+fn same_run(
+    stored: &CycleParams,
+    now: &CycleParams,
+    pack_only: bool,
+    path: &Path,
+) -> Result<(), CycleError> {
+    // the stored parameters, with what is not compared taken from `now`
+    let compared = if pack_only {
+        CycleParams {
+            pack: stored.pack.clone(),
+            ..now.clone()
+        }
+    } else {
+        CycleParams {
+            cycles: now.cycles,
+            ..stored.clone()
+        }
+    };
+    if compared == *now {
+        return Ok(());
+    }
+    Err(CycleError::ParamsMismatch {
+        differences: param_differences(&compared, now),
+        path: path.to_path_buf(),
+    })
 }
 
 /// The parameters in which `then` (a checkpoint's) and `now` differ, as
@@ -741,16 +735,7 @@ pub fn run_cycle(
             .ok()
             .and_then(|v| serde_json::from_value::<CycleParams>(v.get("params")?.clone()).ok());
         if let Some(old) = old {
-            let old = CycleParams {
-                cycles: params.cycles,
-                ..old
-            };
-            if old != *params {
-                return Err(CycleError::ParamsMismatch {
-                    differences: param_differences(&old, params),
-                    path: dir.join("results.json"),
-                });
-            }
+            same_run(&old, params, false, &dir.join("results.json"))?;
         }
     }
     for sub in ["checkpoints", "configs", "profiles", "dissipation"] {
