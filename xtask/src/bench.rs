@@ -50,7 +50,7 @@ fn kernel_by_name(name: &str) -> anyhow::Result<Kernel> {
     })
 }
 
-struct Disks<'a>(&'a mut ForceField);
+pub(crate) struct Disks<'a>(pub(crate) &'a mut ForceField);
 
 impl Objective for Disks<'_> {
     fn block(&self) -> usize {
@@ -62,7 +62,7 @@ impl Objective for Disks<'_> {
 }
 
 /// r_out for Φ = 0.85 with the central disk counted over π r_out² (the LAMMPS reference).
-fn r_out_lammps_phi(n: usize, r_in: f64, phi: f64) -> f64 {
+pub(crate) fn r_out_lammps_phi(n: usize, r_in: f64, phi: f64) -> f64 {
     let area = bidisperse_disk_area(n, (0.45, 0.65)) / std::f64::consts::PI + r_in * r_in;
     (area / phi).sqrt()
 }

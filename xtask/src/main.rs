@@ -9,6 +9,7 @@
 //! - `cargo xtask aging`: many cycles at one ε over seeds (ΔE per cycle).
 //! - `cargo xtask pc-sweep`: the transition at P_c over seeds (an `amorph ensemble`).
 //! - `cargo xtask bench`: per-disk-step cost and relaxation-from-random timings.
+//! - `cargo xtask minimisers`: force evaluations of FIRE, L-BFGS and CG on the same starts.
 //!
 //! The workspace root is found from `CARGO_MANIFEST_DIR`; outputs go under `target/`.
 
@@ -16,6 +17,7 @@ mod aging;
 mod bench;
 mod dissipation;
 mod lammps;
+mod minimisers;
 mod paper;
 mod paper_cycle;
 mod pc_sweep;
@@ -39,6 +41,8 @@ enum Task {
     /// Benchmarks: µs per disk-step (N = 10,000 and 80,000; 1 and 2 threads) and the
     /// relaxation of N = 10,000 disks from a random start.
     Bench(bench::BenchArgs),
+    /// Force evaluations to F_max < f_tol by FIRE, L-BFGS and CG on the same starts, over seeds.
+    Minimisers(minimisers::MinimisersArgs),
     /// The paper's table (P = 0.41, ε = 5, 10, 15, 25 %) beside ours, with figures.
     Cycle(paper_cycle::PaperArgs),
     /// The P = 30, ε = 25 % elastic check (d_r vs Eq. 2, residual field, ΔE/E_b).
@@ -66,6 +70,7 @@ pub fn root() -> PathBuf {
 fn main() -> anyhow::Result<()> {
     match Cli::parse().task {
         Task::Bench(a) => bench::run(&a),
+        Task::Minimisers(a) => minimisers::run(&a),
         Task::Cycle(a) => paper_cycle::cycle(&a),
         Task::Lammps(a) => lammps::run(&a),
         Task::Elastic(a) => paper_cycle::elastic(&a),

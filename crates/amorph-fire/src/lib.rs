@@ -1,4 +1,5 @@
-//! FIRE 2.0 energy minimisation over a flat `f64` coordinate slice.
+//! FIRE 2.0 energy minimisation over a flat `f64` coordinate slice (and, for comparison,
+//! argmin's L-BFGS and conjugate gradient over the same problem).
 //!
 //! This crate's one job: drive a configuration `x` to a local minimum of an energy
 //! `E(x)` with the Fast Inertial Relaxation Engine, version 2.0, and say honestly whether
@@ -67,10 +68,17 @@
 //! partial sums sequentially in chunk order, so **results are bitwise identical for any
 //! rayon thread count** (tested). Short vectors run serially with the same chunking.
 //!
+//! # Line-search minimisers beside FIRE
+//!
+//! [`minimize_gradient`] runs argmin's L-BFGS or nonlinear conjugate gradient (More–Thuente
+//! line search) on the same [`Objective`] with the same stopping rule (`F_max < f_tol`),
+//! counting force evaluations the same way, so that the minimisers can be compared on the
+//! same starts (docs/performance.md). FIRE stays the project's minimiser.
+//!
 //! # What it is not for
 //!
-//! Not a general-purpose optimiser (no line search, no constraints, no variable masses,
-//! no saddle search); not a dynamics integrator (FIRE trajectories are not physical
+//! Not a general-purpose optimiser (no constraints, no variable masses, no saddle
+//! search); not a dynamics integrator (FIRE trajectories are not physical
 //! time evolution). For smooth, low-dimensional fits use a quasi-Newton method (argmin).
 //!
 //! # Reference
@@ -82,7 +90,13 @@
 //! * E. Bitzek, P. Koskinen, F. Gähler, M. Moseler, P. Gumbsch, *Structural relaxation
 //!   made simple*, Phys. Rev. Lett. 97, 170201 (2006).
 
+mod gradient;
 mod kernels;
+
+pub use gradient::{
+    GradientError, GradientMethod, GradientParams, GradientReport, LineSearchKind,
+    minimize_gradient,
+};
 
 use std::ops::ControlFlow;
 

@@ -1,0 +1,353 @@
+//! `cargo xtask minimisers`: force evaluations to F_max < f_tol by FIRE (and variants of
+//! its parameters), L-BFGS and nonlinear conjugate gradient, on the same starts over
+//! seeds (the speed issue's "fewer force evaluations").
+//!
+//! Starts, per seed s:
+//! - `random`: amorph's random placement at Φ = 0.85 (central disk counted over π r_out²,
+//!   as `cargo xtask bench`), seed s;
+//! - `inflate-5`, `inflate-25`: the FIRE-prepared packing at P = 0.41 of seed s with the
+//!   central disk inflated by 5 % or 25 % (the first relaxation of a cycle). The packing
+//!   is the protocol study's (`target/protocol/nN-p0.41/visc-1/seed-s/configs/prepared.cbor`)
+//!   when it exists, else prepared here and cached under `target/minimisers/`.
+//!
+//! Every run counts calls of the force routine (energy and forces together) until
+//! F_max < f_tol. Output: one line per run as it finishes, then a table of median and
+//! range per start and method, written to `target/minimisers/nN/summary.md` with the raw
+//! runs in `runs.json`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use amorph_contact::{Config, ContactParams, ForceField};
+use amorph_fire::{
+    FireError, FireParams, GradientError, GradientMethod, GradientParams, LineSearchKind, minimize,
+    minimize_gradient,
+};
+use amorph_packing::{PackParams, pack, random_placement};
+use serde::Serialize;
+
+use crate::bench::{Disks, r_out_lammps_phi};
+
+/// Arguments of `cargo xtask minimisers`.
+#[derive(clap::Args)]
+pub struct MinimisersArgs {
+    /// Number of disks.
+    #[arg(long, default_value_t = 10_000)]
+    n: usize,
+    /// Seeds 1..=S.
+    #[arg(long, default_value_t = 5)]
+    seeds: u64,
+    /// Starts: random, inflate-5, inflate-25.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "random,inflate-5,inflate-25"
+    )]
+    starts: Vec<String>,
+    /// Methods: fire, fire-dtmax6 (dt_max 6·10⁻³), fire-ndelay5 (N_delay 5),
+    /// fire-nocap (no displacement cap), lbfgs-M (memory M), cg (Polak–Ribière+, restart
+    /// every 200 iterations, first trial step 10⁻³), cg-STEP (first trial step STEP); a
+    /// suffix -hz on lbfgs-M or cg[-STEP] takes the Hager–Zhang line search instead of
+    /// More–Thuente.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "fire,fire-dtmax6,lbfgs-5,lbfgs-20,cg"
+    )]
+    methods: Vec<String>,
+    /// Force tolerance.
+    #[arg(long, default_value_t = 1e-6)]
+    f_tol: f64,
+    /// Force-evaluation budget of a run; beyond it the run counts as not converged.
+    #[arg(long, default_value_t = 1_000_000)]
+    max_evaluations: u64,
+}
+
+#[derive(Clone, Debug)]
+enum Method {
+    Fire(FireParams),
+    Gradient(GradientParams),
+}
+
+fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method> {
+    let fire = FireParams {
+        f_tol,
+        max_steps: budget,
+        ..FireParams::default()
+    };
+    // a name ending in -hz takes the Hager–Zhang line search, else More–Thuente
+    let (base, line_search) = match name.strip_suffix("-hz") {
+        Some(base) => (base, LineSearchKind::HagerZhang { epsilon: 1e-6 }),
+        None => (name, LineSearchKind::MoreThuente),
+    };
+    let grad = |method| {
+        Method::Gradient(GradientParams {
+            method,
+            line_search,
+            f_tol,
+            // an iteration costs at least one evaluation; the budget is checked after
+            max_iters: budget,
+        })
+    };
+    Ok(match name {
+        "fire" => Method::Fire(fire),
+        "fire-dtmax6" => Method::Fire(FireParams {
+            dt_max: 6e-3,
+            ..fire
+        }),
+        "fire-ndelay5" => Method::Fire(FireParams { n_delay: 5, ..fire }),
+        "fire-nocap" => Method::Fire(FireParams {
+            max_displacement: None,
+            ..fire
+        }),
+        _ if base == "cg" => grad(GradientMethod::Cg {
+            restart_iters: 200,
+            initial_step: 1e-3,
+        }),
+        _ => {
+            if let Some(m) = base.strip_prefix("lbfgs-") {
+                grad(GradientMethod::Lbfgs {
+                    memory: m.parse().map_err(|_| {
+                        anyhow::anyhow!("method {name:?}: the memory after lbfgs- must be an integer, e.g. lbfgs-10")
+                    })?,
+                })
+            } else if let Some(s) = base.strip_prefix("cg-") {
+                grad(GradientMethod::Cg {
+                    restart_iters: 200,
+                    initial_step: s.parse().map_err(|_| {
+                        anyhow::anyhow!("method {name:?}: the first trial step after cg- must be a number, e.g. cg-1e-4")
+                    })?,
+                })
+            } else {
+                anyhow::bail!(
+                    "unknown method {name:?}: use fire, fire-dtmax6, fire-ndelay5, fire-nocap, lbfgs-M or cg[-STEP]"
+                )
+            }
+        }
+    })
+}
+
+/// One run's outcome.
+#[derive(Clone, Debug, Serialize)]
+struct Run {
+    start: String,
+    seed: u64,
+    method: String,
+    converged: bool,
+    evaluations: u64,
+    energy: f64,
+    f_max: f64,
+    seconds: f64,
+    note: String,
+}
+
+fn prepared(root: &Path, n: usize, seed: u64) -> anyhow::Result<Config> {
+    let protocol = root.join(format!(
+        "target/protocol/n{n}-p0.41/visc-1/seed-{seed}/configs/prepared.cbor"
+    ));
+    if protocol.exists() {
+        return Ok(amorph_io::read_any(&protocol, None)?.config);
+    }
+    let cache = root.join(format!("target/minimisers/n{n}/prepared-seed-{seed}.json"));
+    if let Ok(s) = std::fs::read_to_string(&cache) {
+        if let Ok(c) = serde_json::from_str::<Config>(&s) {
+            return Ok(c);
+        }
+    }
+    eprintln!(
+        "minimisers: preparing N = {n}, P = 0.41, seed {seed} (cached in {})",
+        cache.display()
+    );
+    let packing = pack(
+        &PackParams {
+            n,
+            seed,
+            ..PackParams::default()
+        },
+        &mut |_| {},
+    )?;
+    std::fs::create_dir_all(cache.parent().expect("has a parent"))?;
+    std::fs::write(&cache, serde_json::to_string(&packing.config)?)?;
+    Ok(packing.config)
+}
+
+fn start(root: &Path, name: &str, n: usize, seed: u64) -> anyhow::Result<Config> {
+    Ok(match name {
+        "random" => random_placement(n, (0.45, 0.65), 0.65, r_out_lammps_phi(n, 0.65, 0.85), seed)?,
+        "inflate-5" | "inflate-25" => {
+            let eps = if name == "inflate-5" { 0.05 } else { 0.25 };
+            let mut c = prepared(root, n, seed)?;
+            c.r_in *= 1.0 + eps;
+            c
+        }
+        _ => anyhow::bail!("unknown start {name:?}: use random, inflate-5 or inflate-25"),
+    })
+}
+
+fn run_one(cfg: &Config, method: &Method) -> anyhow::Result<(bool, u64, f64, f64, String)> {
+    let mut c = cfg.clone();
+    let mut ff = ForceField::new(&c, ContactParams::default())?;
+    let x: &mut [f64] = bytemuck::cast_slice_mut(&mut c.pos);
+    let mut obj = Disks(&mut ff);
+    Ok(match method {
+        Method::Fire(p) => match minimize(&mut obj, x, p) {
+            Ok(r) => (
+                true,
+                r.evaluations,
+                r.energy,
+                r.f_max,
+                format!("{} uphill", r.uphill_steps),
+            ),
+            Err(FireError::NotConverged { report, .. } | FireError::Stalled { report, .. }) => (
+                false,
+                report.evaluations,
+                report.energy,
+                report.f_max,
+                "not converged".into(),
+            ),
+            Err(e) => return Err(e.into()),
+        },
+        Method::Gradient(p) => match minimize_gradient(&mut obj, x, p) {
+            Ok(r) => (
+                true,
+                r.evaluations,
+                r.energy,
+                r.f_max,
+                format!("{} iterations", r.iterations),
+            ),
+            Err(GradientError::NotConverged { report, .. }) => (
+                false,
+                report.evaluations,
+                report.energy,
+                report.f_max,
+                report.termination.clone(),
+            ),
+            Err(e) => return Err(e.into()),
+        },
+    })
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let k = v.len();
+    if k % 2 == 1 {
+        v[k / 2]
+    } else {
+        0.5 * (v[k / 2 - 1] + v[k / 2])
+    }
+}
+
+/// Run the comparison and write the summary.
+pub fn run(args: &MinimisersArgs) -> anyhow::Result<()> {
+    let root = crate::root();
+    let out: PathBuf = root.join(format!("target/minimisers/n{}", args.n));
+    std::fs::create_dir_all(&out)?;
+    let methods: Vec<(String, Method)> = args
+        .methods
+        .iter()
+        .map(|m| {
+            Ok((
+                m.clone(),
+                method_by_name(m, args.f_tol, args.max_evaluations)?,
+            ))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let mut runs = Vec::new();
+    for s in &args.starts {
+        for seed in 1..=args.seeds {
+            let cfg = start(&root, s, args.n, seed)?;
+            for (name, m) in &methods {
+                let t0 = Instant::now();
+                let (converged, evaluations, energy, f_max, note) = run_one(&cfg, m)?;
+                let seconds = t0.elapsed().as_secs_f64();
+                eprintln!(
+                    "minimisers: {s} seed {seed} {name}: {} {evaluations} evaluations, E = {energy:.9e}, F_max = {f_max:.2e}, {seconds:.1} s ({note})",
+                    if converged {
+                        "converged in"
+                    } else {
+                        "NOT converged after"
+                    }
+                );
+                runs.push(Run {
+                    start: s.clone(),
+                    seed,
+                    method: name.clone(),
+                    converged,
+                    evaluations,
+                    energy,
+                    f_max,
+                    seconds,
+                    note,
+                });
+                std::fs::write(out.join("runs.json"), serde_json::to_string_pretty(&runs)?)?;
+            }
+        }
+    }
+    let md = summary(args, &runs);
+    std::fs::write(out.join("summary.md"), &md)?;
+    println!("{md}");
+    eprintln!("minimisers: wrote {}", out.join("summary.md").display());
+    Ok(())
+}
+
+fn summary(args: &MinimisersArgs, runs: &[Run]) -> String {
+    let mut md = format!(
+        "Force evaluations to F_max < {:.0e}, N = {}, seeds 1–{} (median, range over the seeds that converged; \
+         wall time median, one process on a shared machine: an indication only).\n\n\
+         | start | method | converged | evaluations: median | min–max | median / FIRE's | wall s | same minimum as FIRE |\n\
+         |---|---|---|---|---|---|---|---|\n",
+        args.f_tol, args.n, args.seeds
+    );
+    for s in &args.starts {
+        let fire_med = {
+            let mut v: Vec<f64> = runs
+                .iter()
+                .filter(|r| &r.start == s && r.method == "fire" && r.converged)
+                .map(|r| r.evaluations as f64)
+                .collect();
+            (!v.is_empty()).then(|| median(&mut v))
+        };
+        let fire_e: BTreeMap<u64, f64> = runs
+            .iter()
+            .filter(|r| &r.start == s && r.method == "fire" && r.converged)
+            .map(|r| (r.seed, r.energy))
+            .collect();
+        for m in &args.methods {
+            let mine: Vec<&Run> = runs
+                .iter()
+                .filter(|r| &r.start == s && &r.method == m)
+                .collect();
+            let ok: Vec<&Run> = mine.iter().copied().filter(|r| r.converged).collect();
+            let mut ev: Vec<f64> = ok.iter().map(|r| r.evaluations as f64).collect();
+            let mut secs: Vec<f64> = ok.iter().map(|r| r.seconds).collect();
+            let (med, lo, hi) = if ev.is_empty() {
+                (f64::NAN, f64::NAN, f64::NAN)
+            } else {
+                let med = median(&mut ev);
+                (med, ev[0], ev[ev.len() - 1])
+            };
+            let same = ok
+                .iter()
+                .filter(|r| {
+                    fire_e
+                        .get(&r.seed)
+                        .is_some_and(|&e| ((r.energy - e) / e).abs() < 1e-6)
+                })
+                .count();
+            let compared = ok.iter().filter(|r| fire_e.contains_key(&r.seed)).count();
+            md.push_str(&format!(
+                "| {s} | {m} | {}/{} | {med:.0} | {lo:.0}–{hi:.0} | {} | {} | {same}/{compared} |\n",
+                ok.len(),
+                mine.len(),
+                fire_med.map_or("–".into(), |f| format!("{:.2}", med / f)),
+                if secs.is_empty() {
+                    "–".into()
+                } else {
+                    format!("{:.1}", median(&mut secs))
+                },
+            ));
+        }
+    }
+    md
+}
