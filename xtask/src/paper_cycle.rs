@@ -206,6 +206,8 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
         res.prepared.phi,
         match &res.params.dynamics {
             amorph_packing::Dynamics::Fire => "FIRE".to_string(),
+            amorph_packing::Dynamics::Lbfgs(l) =>
+                format!("L-BFGS (memory {}), FIRE if it stalls", l.memory),
             amorph_packing::Dynamics::Dem(d) => format!(
                 "damped dynamics (γ_n = {}, γ_v = {}, dt = {:e}){}",
                 d.params.gamma_n,

@@ -265,3 +265,40 @@ fn a_damped_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
         "a refused run created its directory"
     );
 }
+
+#[test]
+fn a_cycle_relaxed_by_lbfgs_says_so_and_counts_its_evaluations() {
+    let d = scratch("lbfgs");
+    let out = d.join("run");
+    let mut args: Vec<&str> = SMALL.to_vec();
+    args.extend(["--out", out.to_str().unwrap(), "--dynamics", "lbfgs"]);
+    let r = amorph(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(
+        v["params"]["dynamics"]["Lbfgs"]["memory"], 10,
+        "{}",
+        v["params"]
+    );
+    let row = &v["rows"][0];
+    for leg in 0..2 {
+        let ev = row["lbfgs_evaluations"][leg].as_u64().unwrap();
+        assert!(ev > 0, "leg {leg}: no L-BFGS evaluations in {row}");
+        assert_eq!(row["dem_steps"][leg], 0);
+    }
+    // damped-dynamics flags without --dynamics dem are refused
+    let bad = amorph(&[
+        "cycle",
+        "--n",
+        "300",
+        "--dynamics",
+        "lbfgs",
+        "--gamma-n",
+        "5",
+        "--out",
+        d.join("bad").to_str().unwrap(),
+    ]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--dynamics dem"));
+}

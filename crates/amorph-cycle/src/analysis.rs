@@ -152,6 +152,11 @@ pub struct Row {
     /// Damped-dynamics steps of the inflation and deflation relaxations (0 with FIRE).
     #[serde(default)]
     pub dem_steps: [u64; 2],
+    /// L-BFGS force evaluations of the inflation and deflation relaxations (0 unless the
+    /// cycle relaxes with `Dynamics::Lbfgs`; FIRE steps that finished a stalled L-BFGS
+    /// are in `fire_steps`).
+    #[serde(default)]
+    pub lbfgs_evaluations: [u64; 2],
     /// Energy removed by the contact dashpots in the inflation and deflation relaxations
     /// (NaN, written `null`, where the engine did not tally it: a cycle LAMMPS ran).
     #[serde(default, deserialize_with = "pair_or_nan")]
@@ -414,6 +419,7 @@ pub fn analyse_cycle(
         delta_p_percent: 100.0 * (obs_b.pressure - obs_f.pressure) / obs_b.pressure,
         fire_steps: [fire_steps(rep1), fire_steps(rep2)],
         dem_steps: [dem_sum(rep1, |d| d.steps), dem_sum(rep2, |d| d.steps)],
+        lbfgs_evaluations: [lbfgs_evaluations(rep1), lbfgs_evaluations(rep2)],
         dissipated_normal: [
             dem_sum(rep1, |d| d.dissipated_normal),
             dem_sum(rep2, |d| d.dissipated_normal),
@@ -455,6 +461,12 @@ fn fit_leg(profile: &Profile, geometry: Geometry, opts: &FitOptions) -> LegFit {
 fn fire_steps(reps: &[RelaxReport]) -> u64 {
     reps.iter()
         .map(|r| r.fire.as_ref().map_or(0, |f| f.steps))
+        .sum()
+}
+
+fn lbfgs_evaluations(reps: &[RelaxReport]) -> u64 {
+    reps.iter()
+        .map(|r| r.lbfgs.as_ref().map_or(0, |l| l.evaluations))
         .sum()
 }
 

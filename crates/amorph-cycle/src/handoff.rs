@@ -689,6 +689,7 @@ pub fn analyse_deck(dir: &Path, out: &Path) -> Result<CycleResults, HandoffError
                 list_builds: 0,
                 seconds: 0.0,
             }),
+            lbfgs: None,
             list_builds: 0,
             seconds: 0.0,
         }

@@ -362,17 +362,18 @@ impl Spec {
         let mut dynamics = Vec::new();
         for name in &names {
             let d = match (name.as_str(), self.dem.get(name)) {
-                ("fire", Some(_)) => {
-                    return Err(spec_err(
-                        "[dem.fire]: \"fire\" is the FIRE minimiser; give the damped dynamics another name",
-                    ));
+                (n @ ("fire" | "lbfgs"), Some(_)) => {
+                    return Err(spec_err(format!(
+                        "[dem.{n}]: \"{n}\" is a minimiser's name; give the damped dynamics another name"
+                    )));
                 }
                 ("fire", None) => Dynamics::Fire,
+                ("lbfgs", None) => Dynamics::Lbfgs(amorph_packing::LbfgsRelax::default()),
                 (_, Some(d)) => Dynamics::Dem(*d),
                 ("dem", None) => Dynamics::Dem(DemRelax::default()),
                 (other, None) => {
                     return Err(spec_err(format!(
-                        "dynamics {other:?} is not \"fire\", \"dem\" or a [dem.{other}] table: define [dem.{other}] (fields of amorph_packing::DemRelax: params, stop_on, handoff, max_steps) or fix the name"
+                        "dynamics {other:?} is not \"fire\", \"lbfgs\", \"dem\" or a [dem.{other}] table: define [dem.{other}] (fields of amorph_packing::DemRelax: params, stop_on, handoff, max_steps) or fix the name"
                     )));
                 }
             };

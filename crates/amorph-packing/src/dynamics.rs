@@ -1,5 +1,5 @@
-//! The choice of relaxation: FIRE, the paper's damped dynamics, or damped dynamics that
-//! hands off to FIRE.
+//! The choice of relaxation: FIRE, L-BFGS (finished by FIRE if its line search gives
+//! up), the paper's damped dynamics, or damped dynamics that hands off to FIRE.
 
 use amorph_contact::{Config, ContactParams};
 use amorph_dynamics::{Dem, DemParams, DemSnapshot, ForceMeasure, Snapshots, Stop};
@@ -18,6 +18,26 @@ pub enum Dynamics {
     /// Damped Newtonian dynamics as LAMMPS's DEM runs it (amorph-dynamics), optionally
     /// handing off to FIRE once the motion has died down.
     Dem(DemRelax),
+    /// argmin's L-BFGS with the More–Thuente line search, to the same F_max < f_tol; if
+    /// the line search gives up first (energy differences at round-off), FIRE finishes
+    /// from the lowest point reached. 5–8× fewer force evaluations than FIRE after an
+    /// inflation at N = 10,000, but it ends in other minima than FIRE (docs/performance.md):
+    /// another protocol, not a faster FIRE.
+    Lbfgs(LbfgsRelax),
+}
+
+/// L-BFGS as a relaxation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LbfgsRelax {
+    /// Correction pairs kept. Default 10.
+    pub memory: usize,
+}
+
+impl Default for LbfgsRelax {
+    fn default() -> Self {
+        LbfgsRelax { memory: 10 }
+    }
 }
 
 /// Damped dynamics as a relaxation.
@@ -136,6 +156,12 @@ fn relax_dynamics_ordered(
 ) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
     let d = match dynamics {
         Dynamics::Fire => return Ok((relax_with(cfg, contact, fire, stage, progress)?, None)),
+        Dynamics::Lbfgs(l) => {
+            return Ok((
+                crate::relax::relax_lbfgs(cfg, contact, fire, l, stage, progress)?,
+                None,
+            ));
+        }
         Dynamics::Dem(d) => d,
     };
     let dem_err = |e| PackingError::Dynamics {
@@ -200,6 +226,7 @@ fn relax_dynamics_ordered(
     let mut report = RelaxReport {
         fire: None,
         dem: Some(rep),
+        lbfgs: None,
         list_builds: rep.list_builds,
         seconds: rep.seconds,
     };

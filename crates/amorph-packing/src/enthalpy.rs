@@ -197,6 +197,7 @@ pub(crate) fn enthalpy_search(
         relaxations.push(RelaxReport {
             fire: Some(rep),
             dem: None,
+            lbfgs: None,
             list_builds: ff.neighbour_list().builds() - builds0,
             seconds: t0.elapsed().as_secs_f64(),
         });

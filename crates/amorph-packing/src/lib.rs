@@ -37,9 +37,10 @@ mod search;
 
 pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, Observables};
 pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
-pub use amorph_fire::{FireError, FireParams, FireReport};
+pub use amorph_fire::{FireError, FireParams, FireReport, GradientReport};
 pub use dynamics::{
-    DemRelax, Dynamics, Handoff, SnapshotStore, relax_dynamics, relax_dynamics_resumable,
+    DemRelax, Dynamics, Handoff, LbfgsRelax, SnapshotStore, relax_dynamics,
+    relax_dynamics_resumable,
 };
 pub use enthalpy::{MAX_ROUNDS, enthalpy};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};

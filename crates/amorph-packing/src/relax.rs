@@ -5,7 +5,10 @@ use std::time::Instant;
 
 use amorph_contact::{Config, ContactParams, ForceField, Totals};
 use amorph_dynamics::DemReport;
-use amorph_fire::{FireParams, FireReport, Objective, StepInfo, minimize_with};
+use amorph_fire::{
+    FireParams, FireReport, GradientError, GradientMethod, GradientParams, GradientReport,
+    LineSearchKind, Objective, StepInfo, minimize_gradient, minimize_with,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::PackingError;
@@ -33,6 +36,10 @@ pub struct RelaxReport {
     /// channel), if it ran.
     #[serde(default)]
     pub dem: Option<DemReport>,
+    /// L-BFGS's report (iterations, force evaluations, why it stopped), if it ran; when
+    /// it did not converge, `fire` is the FIRE run that finished the relaxation.
+    #[serde(default)]
+    pub lbfgs: Option<GradientReport>,
     /// Neighbour-list builds during the relaxation.
     pub list_builds: usize,
     /// Wall time in seconds (informational only; not part of any result's identity).
@@ -42,7 +49,9 @@ pub struct RelaxReport {
 impl RelaxReport {
     /// Steps taken, by both relaxations.
     pub fn steps(&self) -> u64 {
-        self.fire.as_ref().map_or(0, |f| f.steps) + self.dem.as_ref().map_or(0, |d| d.steps)
+        self.fire.as_ref().map_or(0, |f| f.steps)
+            + self.dem.as_ref().map_or(0, |d| d.steps)
+            + self.lbfgs.as_ref().map_or(0, |l| l.iterations)
     }
 }
 
@@ -108,9 +117,80 @@ pub(crate) fn relax_field(
     Ok(RelaxReport {
         fire: Some(result?),
         dem: None,
+        lbfgs: None,
         list_builds,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// Relax `cfg` (in spatial order) by L-BFGS to F_max < `fire.f_tol`, with FIRE (`fire`)
+/// finishing from the lowest point if L-BFGS's line search gives up first.
+pub(crate) fn relax_lbfgs(
+    cfg: &mut Config,
+    contact: ContactParams,
+    fire: &FireParams,
+    lbfgs: &crate::LbfgsRelax,
+    stage: &str,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RelaxReport, PackingError> {
+    let t0 = Instant::now();
+    let mut ff = ForceField::new(cfg, contact)?;
+    let builds0 = ff.neighbour_list().builds();
+    let params = GradientParams {
+        method: GradientMethod::Lbfgs {
+            memory: lbfgs.memory,
+        },
+        line_search: LineSearchKind::MoreThuente,
+        f_tol: fire.f_tol,
+        max_iters: fire.max_steps,
+    };
+    let result = {
+        let mut obj = DiskObjective {
+            ff: &mut ff,
+            last: Totals::default(),
+        };
+        let x: &mut [f64] = bytemuck::cast_slice_mut(&mut cfg.pos);
+        on_pool(|| minimize_gradient(&mut obj, x, &params))
+    };
+    let (report, finish) = match result {
+        Ok(r) => (r, false),
+        Err(GradientError::NotConverged { report, .. }) => (*report, true),
+        // an L-BFGS parameter out of range (the memory)
+        Err(e) => return Err(PackingError::BadParameter(e.to_string())),
+    };
+    progress(&Progress {
+        stage,
+        step: report.iterations,
+        energy: report.energy,
+        f_max: report.f_max,
+    });
+    let mut out = RelaxReport {
+        fire: None,
+        dem: None,
+        lbfgs: Some(report),
+        list_builds: ff.neighbour_list().builds() - builds0,
+        seconds: 0.0,
+    };
+    if finish {
+        let f = relax_field(&mut ff, cfg, fire, stage, progress)?;
+        out.fire = f.fire;
+        out.list_builds += f.list_builds;
+    }
+    out.seconds = t0.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+/// Run `f` as one job on the rayon pool (see [`minimize_on_pool`]).
+fn on_pool<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    if rayon::current_thread_index().is_some() {
+        return f();
+    }
+    let mut out = None;
+    rayon::in_place_scope(|sc| {
+        let out = &mut out;
+        sc.spawn(move |_| *out = Some(f()));
+    });
+    out.expect("the job ran")
 }
 
 /// FIRE on `obj` from `x`, on the rayon pool, with progress about every 1000 steps and

@@ -154,10 +154,17 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
         Some(super::dynamics::DynamicsKind::Fire) => {
             p.pack.dynamics = amorph_packing::Dynamics::Fire
         }
+        Some(super::dynamics::DynamicsKind::Lbfgs) => {
+            anyhow::bail!(
+                "--prep-dynamics lbfgs: the preparation relaxes with FIRE or damped dynamics; L-BFGS is for the cycle's relaxations (--dynamics lbfgs)"
+            );
+        }
         Some(super::dynamics::DynamicsKind::Dem) => {
             p.pack.dynamics = match p.dynamics {
                 d @ amorph_packing::Dynamics::Dem(_) => d,
-                amorph_packing::Dynamics::Fire => amorph_packing::Dynamics::Dem(Default::default()),
+                amorph_packing::Dynamics::Fire | amorph_packing::Dynamics::Lbfgs(_) => {
+                    amorph_packing::Dynamics::Dem(Default::default())
+                }
             };
             if matches!(p.pack.target, Target::Pressure { .. })
                 && p.pack.route == amorph_packing::Route::Random

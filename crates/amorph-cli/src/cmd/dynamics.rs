@@ -1,6 +1,6 @@
 //! The flags that choose and parameterise the relaxation dynamics (`relax`, `cycle`, `md`).
 
-use amorph_packing::{DemParams, DemRelax, Dynamics, ForceMeasure, Handoff};
+use amorph_packing::{DemParams, DemRelax, Dynamics, ForceMeasure, Handoff, LbfgsRelax};
 
 /// Which relaxation.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -10,6 +10,9 @@ pub enum DynamicsKind {
     /// Damped Newtonian dynamics as LAMMPS's DEM runs it (gran/hertz/history, nve/sphere,
     /// optional fix viscous).
     Dem,
+    /// L-BFGS (argmin, More–Thuente line search; FIRE finishes if the line search gives
+    /// up): 5–8× fewer force evaluations than FIRE after an inflation, but other minima.
+    Lbfgs,
 }
 
 /// Which F_max stops damped dynamics.
@@ -111,22 +114,27 @@ impl DynamicsArgs {
         let kind = self.dynamics.unwrap_or(match base {
             Dynamics::Fire => DynamicsKind::Fire,
             Dynamics::Dem(_) => DynamicsKind::Dem,
+            Dynamics::Lbfgs(_) => DynamicsKind::Lbfgs,
         });
         let dem_flags = self.dem.any()
             || self.stop_on.is_some()
             || self.handoff
             || self.dem_max_steps.is_some();
-        if kind == DynamicsKind::Fire {
+        if kind != DynamicsKind::Dem {
             if dem_flags {
                 anyhow::bail!(
                     "--dt, --gamma-n, --gamma-viscous, --limit-damping, --stop-on, --handoff and --dem-max-steps set the damped dynamics: add --dynamics dem"
                 );
             }
-            return Ok(Dynamics::Fire);
+            return Ok(match (kind, base) {
+                (DynamicsKind::Lbfgs, Dynamics::Lbfgs(l)) => Dynamics::Lbfgs(l),
+                (DynamicsKind::Lbfgs, _) => Dynamics::Lbfgs(LbfgsRelax::default()),
+                _ => Dynamics::Fire,
+            });
         }
         let mut d = match base {
             Dynamics::Dem(d) => d,
-            Dynamics::Fire => DemRelax::default(),
+            Dynamics::Fire | Dynamics::Lbfgs(_) => DemRelax::default(),
         };
         d.params = self.dem.apply(d.params)?;
         if let Some(s) = self.stop_on {
@@ -170,6 +178,7 @@ fn check_handoff(h: &Handoff) -> anyhow::Result<()> {
 pub fn describe(d: &Dynamics) -> String {
     match d {
         Dynamics::Fire => "FIRE".into(),
+        Dynamics::Lbfgs(l) => format!("L-BFGS (memory {}) + FIRE if it stalls", l.memory),
         Dynamics::Dem(d) => format!(
             "damped dynamics (dt {:e}, γ_n {}, γ_v {}{}){}",
             d.params.dt,
