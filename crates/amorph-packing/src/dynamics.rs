@@ -20,9 +20,10 @@ pub enum Dynamics {
     Dem(DemRelax),
     /// argmin's L-BFGS with the More–Thuente line search, to the same F_max < f_tol; if
     /// the line search gives up first (energy differences at round-off), FIRE finishes
-    /// from the lowest point reached. 5–8× fewer force evaluations than FIRE after an
-    /// inflation at N = 10,000, but it ends in other minima than FIRE (docs/performance.md):
-    /// another protocol, not a faster FIRE.
+    /// from the best point reached. About a third of FIRE's force evaluations after an
+    /// inflation at N = 10,000, but argmin's vector algebra eats the gain in wall time, and
+    /// it ends in other minima than FIRE (docs/performance.md): another protocol, not a
+    /// faster FIRE.
     Lbfgs(LbfgsRelax),
 }
 

@@ -11,7 +11,8 @@ pub enum DynamicsKind {
     /// optional fix viscous).
     Dem,
     /// L-BFGS (argmin, More–Thuente line search; FIRE finishes if the line search gives
-    /// up): 5–8× fewer force evaluations than FIRE after an inflation, but other minima.
+    /// up): a third of FIRE's force evaluations after an inflation, but other minima and no
+    /// gain in wall time (docs/performance.md).
     Lbfgs,
 }
 
