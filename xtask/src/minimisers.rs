@@ -12,8 +12,8 @@
 //!
 //! Every run counts calls of the force routine (energy and forces together) until
 //! F_max < f_tol. Output: one line per run as it finishes, then a table of median and
-//! range per start and method, written to `target/minimisers/nN/summary.md` with the raw
-//! runs in `runs.json`.
+//! range per start and method, written to `target/minimisers/nN/summary.md` (or `--out`)
+//! with the raw runs in `runs.json`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -62,6 +62,10 @@ pub struct MinimisersArgs {
     /// Force-evaluation budget of a run; beyond it the run counts as not converged.
     #[arg(long, default_value_t = 1_000_000)]
     max_evaluations: u64,
+    /// Output directory [default: target/minimisers/nN]; give another one for a second
+    /// comparison at the same N, or it replaces the first one's runs.json and summary.md.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Clone, Debug)]
@@ -241,7 +245,10 @@ fn median(v: &mut [f64]) -> f64 {
 /// Run the comparison and write the summary.
 pub fn run(args: &MinimisersArgs) -> anyhow::Result<()> {
     let root = crate::root();
-    let out: PathBuf = root.join(format!("target/minimisers/n{}", args.n));
+    let out: PathBuf = args
+        .out
+        .clone()
+        .unwrap_or_else(|| root.join(format!("target/minimisers/n{}", args.n)));
     std::fs::create_dir_all(&out)?;
     let methods: Vec<(String, Method)> = args
         .methods
