@@ -67,30 +67,44 @@ pub(crate) fn r_out_lammps_phi(n: usize, r_in: f64, phi: f64) -> f64 {
     (area / phi).sqrt()
 }
 
-fn relaxed_packing(n: usize) -> anyhow::Result<Config> {
-    let dir = crate::root().join("target/bench");
-    std::fs::create_dir_all(&dir)?;
-    let path = dir.join(format!("relaxed-{n}.json"));
-    if let Ok(s) = std::fs::read_to_string(&path) {
+/// The configuration cached as JSON at `path`, or `make`'s, which is then cached there
+/// (an unreadable cache is remade). `what` names it in the message printed when making it.
+pub(crate) fn cached_config(
+    path: &std::path::Path,
+    what: &str,
+    make: impl FnOnce() -> anyhow::Result<Config>,
+) -> anyhow::Result<Config> {
+    if let Ok(s) = std::fs::read_to_string(path) {
         if let Ok(c) = serde_json::from_str::<Config>(&s) {
             return Ok(c);
         }
     }
-    eprintln!(
-        "bench: relaxing a packing of N = {n} (cached in {})",
-        path.display()
-    );
-    let mut cfg = random_placement(n, (0.45, 0.65), 0.65, r_out_lammps_phi(n, 0.65, 0.85), 1)?;
-    let t0 = Instant::now();
-    let rep = relax(&mut cfg, ContactParams::default(), &FireParams::default())?;
-    eprintln!(
-        "bench:   {} FIRE steps in {:.1} s",
-        rep.steps(),
-        t0.elapsed().as_secs_f64()
-    );
-    cfg.sort_spatially(1.3);
-    std::fs::write(&path, serde_json::to_string(&cfg)?)?;
+    eprintln!("{what} (cached in {})", path.display());
+    let cfg = make()?;
+    std::fs::create_dir_all(path.parent().expect("a file in a directory"))?;
+    std::fs::write(path, serde_json::to_string(&cfg)?)?;
     Ok(cfg)
+}
+
+fn relaxed_packing(n: usize) -> anyhow::Result<Config> {
+    let path = crate::root().join(format!("target/bench/relaxed-{n}.json"));
+    cached_config(
+        &path,
+        &format!("bench: relaxing a packing of N = {n}"),
+        || {
+            let mut cfg =
+                random_placement(n, (0.45, 0.65), 0.65, r_out_lammps_phi(n, 0.65, 0.85), 1)?;
+            let t0 = Instant::now();
+            let rep = relax(&mut cfg, ContactParams::default(), &FireParams::default())?;
+            eprintln!(
+                "bench:   {} FIRE steps in {:.1} s",
+                rep.steps(),
+                t0.elapsed().as_secs_f64()
+            );
+            cfg.sort_spatially(1.3);
+            Ok(cfg)
+        },
+    )
 }
 
 fn per_step(

@@ -27,7 +27,7 @@ use amorph_fire::{
 use amorph_packing::{PackParams, pack, random_placement};
 use serde::Serialize;
 
-use crate::bench::{Disks, r_out_lammps_phi};
+use crate::bench::{Disks, cached_config, r_out_lammps_phi};
 
 /// Arguments of `cargo xtask minimisers`.
 #[derive(clap::Args)]
@@ -154,26 +154,18 @@ fn prepared(root: &Path, n: usize, seed: u64) -> anyhow::Result<Config> {
         return Ok(amorph_io::read_any(&protocol, None)?.config);
     }
     let cache = root.join(format!("target/minimisers/n{n}/prepared-seed-{seed}.json"));
-    if let Ok(s) = std::fs::read_to_string(&cache) {
-        if let Ok(c) = serde_json::from_str::<Config>(&s) {
-            return Ok(c);
-        }
-    }
-    eprintln!(
-        "minimisers: preparing N = {n}, P = 0.41, seed {seed} (cached in {})",
-        cache.display()
-    );
-    let packing = pack(
-        &PackParams {
-            n,
-            seed,
-            ..PackParams::default()
+    cached_config(
+        &cache,
+        &format!("minimisers: preparing N = {n}, P = 0.41, seed {seed}"),
+        || {
+            let params = PackParams {
+                n,
+                seed,
+                ..PackParams::default()
+            };
+            Ok(pack(&params, &mut |_| {})?.config)
         },
-        &mut |_| {},
-    )?;
-    std::fs::create_dir_all(cache.parent().expect("has a parent"))?;
-    std::fs::write(&cache, serde_json::to_string(&packing.config)?)?;
-    Ok(packing.config)
+    )
 }
 
 fn start(root: &Path, name: &str, n: usize, seed: u64) -> anyhow::Result<Config> {

@@ -74,3 +74,18 @@ pub use hertz::{hertz_energy, hertz_force};
 pub use neighbour::{CHUNK, ListState, NeighbourList};
 pub use observe::{Observables, RATTLER_CONTACTS, check_finite_forces, is_rattler, observe};
 pub use params::{ContactParams, WallReff};
+
+/// Run `f` as one job on the rayon pool. Called from outside the pool, every parallel loop
+/// of the force field (several per step of a minimiser or an integrator) would otherwise be
+/// a cross-thread hand-over; inside the pool `f` runs directly.
+pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if rayon::current_thread_index().is_some() {
+        return f();
+    }
+    let mut out = None;
+    rayon::in_place_scope(|s| {
+        let out = &mut out;
+        s.spawn(move |_| *out = Some(f()));
+    });
+    out.expect("the job ran")
+}

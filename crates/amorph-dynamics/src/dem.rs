@@ -2,7 +2,9 @@
 
 use std::time::Instant;
 
-use amorph_contact::{Config, ContactParams, ForceField, ListState, NormalDamping, Totals};
+use amorph_contact::{
+    Config, ContactParams, ForceField, ListState, NormalDamping, Totals, on_pool,
+};
 use glam::DVec2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -715,18 +717,4 @@ fn reduce(partials: &[Sums]) -> Sums {
         f2_el: a.f2_el.max(p.f2_el),
         f2_tot: a.f2_tot.max(p.f2_tot),
     })
-}
-
-/// Run `f` as one job on the rayon pool. Called from outside the pool, every parallel
-/// loop of every step would otherwise be a cross-thread hand-over, several per step.
-fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
-    if rayon::current_thread_index().is_some() {
-        return f();
-    }
-    let mut out = None;
-    rayon::in_place_scope(|s| {
-        let out = &mut out;
-        s.spawn(move |_| *out = Some(f()));
-    });
-    out.expect("the job ran")
 }

@@ -156,10 +156,9 @@ const ENERGY_ROUND_OFF: f64 = 64.0 * f64::EPSILON;
 /// What the adapter remembers between argmin's calls.
 struct Memo<'o, O> {
     obj: &'o mut O,
-    /// Last evaluated point, its energy and gradient (−forces).
+    /// Last evaluated point, its energy and forces (the gradient is −forces).
     x: Vec<f64>,
     energy: f64,
-    grad: Vec<f64>,
     forces: Vec<f64>,
     fresh: bool,
     /// The objective returned a NaN or an infinity (the run stops: no restart).
@@ -198,9 +197,6 @@ impl<O: Objective> Memo<'_, O> {
             )));
         }
         self.energy = e;
-        for (g, f) in self.grad.iter_mut().zip(&self.forces) {
-            *g = -f;
-        }
         self.fresh = true;
         // The best point is the lowest in energy; among points whose energies agree to
         // round-off (near a minimum a line search can no longer tell them apart), the
@@ -237,7 +233,7 @@ impl<O: Objective> Gradient for Adapter<'_, '_, O> {
     fn gradient(&self, p: &Vec<f64>) -> Result<Vec<f64>, ArgminError> {
         let mut m = self.0.borrow_mut();
         m.at(p)?;
-        Ok(m.grad.clone())
+        Ok(m.forces.iter().map(|f| -f).collect())
     }
 }
 
@@ -331,7 +327,6 @@ pub fn minimize_gradient<O: Objective>(
         obj,
         x: Vec::with_capacity(n),
         energy: f64::INFINITY,
-        grad: vec![0.0; n],
         forces: vec![0.0; n],
         fresh: false,
         non_finite: false,

@@ -34,6 +34,11 @@ fn params(method: GradientMethod) -> GradientParams {
     }
 }
 
+/// The classic start (−1.2, 1) in each of `blocks` Rosenbrock blocks.
+fn rosenbrock_start(blocks: usize) -> Vec<f64> {
+    [-1.2, 1.0].repeat(blocks)
+}
+
 /// Counts the calls of `evaluate`.
 struct Counted<O> {
     inner: O,
@@ -73,9 +78,7 @@ fn both_methods_reach_the_bowls_centre() {
 #[test]
 fn both_methods_reach_the_rosenbrock_minimum() {
     for method in [LBFGS, CG] {
-        let mut x: Vec<f64> = (0..12)
-            .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
-            .collect();
+        let mut x = rosenbrock_start(6);
         let p = GradientParams {
             method: match method {
                 GradientMethod::Cg { restart_iters, .. } => GradientMethod::Cg {
@@ -155,9 +158,7 @@ fn evaluations_are_the_calls_of_evaluate_one_per_point() {
 #[test]
 fn an_exhausted_budget_is_an_error_leaving_the_lowest_point() {
     for method in [LBFGS, CG] {
-        let mut x: Vec<f64> = (0..8)
-            .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
-            .collect();
+        let mut x = rosenbrock_start(4);
         let p = GradientParams {
             max_iters: 3,
             ..params(method)

@@ -150,7 +150,7 @@ pub(crate) fn relax_lbfgs(
             last: Totals::default(),
         };
         let x: &mut [f64] = bytemuck::cast_slice_mut(&mut cfg.pos);
-        on_pool(|| minimize_gradient(&mut obj, x, &params))
+        amorph_contact::on_pool(|| minimize_gradient(&mut obj, x, &params))
     };
     let (report, finish) = match result {
         Ok(r) => (r, false),
@@ -178,19 +178,6 @@ pub(crate) fn relax_lbfgs(
     }
     out.seconds = t0.elapsed().as_secs_f64();
     Ok(out)
-}
-
-/// Run `f` as one job on the rayon pool (see [`minimize_on_pool`]).
-fn on_pool<T: Send>(f: impl FnOnce() -> T + Send) -> T {
-    if rayon::current_thread_index().is_some() {
-        return f();
-    }
-    let mut out = None;
-    rayon::in_place_scope(|sc| {
-        let out = &mut out;
-        sc.spawn(move |_| *out = Some(f()));
-    });
-    out.expect("the job ran")
 }
 
 /// FIRE on `obj` from `x`, on the rayon pool, with progress about every 1000 steps and
