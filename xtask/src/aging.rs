@@ -17,8 +17,8 @@ use amorph_cycle::{CycleParams, CycleRecord, CycleResults, run_cycle};
 use amorph_packing::{PackParams, PressureSearch, Target};
 use anyhow::Context;
 
-use crate::plot::{Panel, Series, plot_panels};
 use crate::protocol::mean_se;
+use amorph_plot::{Panel, Series, plot_panels};
 
 /// Arguments of `cargo xtask aging`.
 #[derive(clap::Args, Clone, Debug)]

@@ -17,8 +17,8 @@ use std::fmt::Write as _;
 use amorph_cycle::CycleResults;
 use amorph_ensemble::{gather, write_summary};
 
-use crate::plot::{Panel, Series};
 use crate::protocol::mean_se;
+use amorph_plot::{Panel, Series};
 
 /// Arguments of `cargo xtask dissipation`.
 #[derive(clap::Args, Clone, Debug)]

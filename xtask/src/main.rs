@@ -21,7 +21,6 @@ mod minimisers;
 mod paper;
 mod paper_cycle;
 mod pc_sweep;
-mod plot;
 mod protocol;
 mod study;
 

@@ -15,7 +15,7 @@ use amorph_io::FitCurves;
 use amorph_packing::{Progress, Target};
 use anyhow::Context;
 
-use crate::plot::{Panel, Series, plot_panels};
+use amorph_plot::{Panel, Series, plot_panels};
 
 /// Options shared by the paper tasks.
 #[derive(clap::Args, Clone, Debug)]

@@ -20,7 +20,7 @@ use std::fmt::Write as _;
 
 use amorph_ensemble::{Ensemble, gather, member_values, write_summary};
 
-use crate::plot::{Panel, Series};
+use amorph_plot::{Panel, Series};
 
 /// Arguments of `cargo xtask pc-sweep`.
 #[derive(clap::Args, Clone, Debug)]

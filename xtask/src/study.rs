@@ -9,7 +9,7 @@ use amorph_ensemble::{
 };
 use anyhow::Context;
 
-use crate::plot::{Panel, plot_panels};
+use amorph_plot::{Panel, plot_panels};
 
 /// How a study's members are run.
 #[derive(clap::Args, Clone, Debug)]

@@ -166,7 +166,7 @@ fn run_is_idempotent_records_failures_and_resumes_to_the_same_bytes() {
     assert_eq!(s["groups"][0]["pressure"], 20.0);
     assert_eq!(s["groups"][0]["dynamics"], "fire");
     assert!(s["groups"][0]["delta_e_percent_se"].is_number());
-    for f in ["summary.csv", "summary.md"] {
+    for f in ["summary.csv", "summary.md", "summary.svg", "summary.png"] {
         assert!(dir.join(f).is_file(), "{f}");
     }
 }

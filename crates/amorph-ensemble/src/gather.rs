@@ -1,5 +1,5 @@
 //! Gathering: the members' `results.json` pooled over seeds into `summary.json`,
-//! `summary.csv` and `summary.md`.
+//! `summary.csv` and `summary.md` (and the figure of `figure.rs`).
 //!
 //! Members are read through the JSON form of their results only (`rows[0]` and
 //! `params`), so this module does not depend on the cycle's Rust types.
@@ -341,7 +341,8 @@ pub fn gather(e: &Ensemble, partial: bool) -> Result<Summary, EnsembleError> {
     })
 }
 
-/// Write `summary.json`, `summary.csv` and `summary.md` into the ensemble directory.
+/// Write `summary.json`, `summary.csv` and `summary.md` into the ensemble directory, and
+/// the figure `summary.svg`, `summary.png` ([`write_figure`](crate::write_figure)).
 /// Nothing in them depends on where or when the members ran.
 pub fn write_summary(e: &Ensemble, s: &Summary) -> Result<(), EnsembleError> {
     let json = serde_json::to_vec_pretty(s)
@@ -349,7 +350,7 @@ pub fn write_summary(e: &Ensemble, s: &Summary) -> Result<(), EnsembleError> {
     amorph_io::write_atomic(&e.dir.join("summary.json"), &json)?;
     amorph_io::write_atomic(&e.dir.join("summary.csv"), summary_csv(s).as_bytes())?;
     amorph_io::write_atomic(&e.dir.join("summary.md"), summary_md(s).as_bytes())?;
-    Ok(())
+    crate::figure::write_figure(&e.dir, s)
 }
 
 fn cell(x: Option<f64>) -> String {

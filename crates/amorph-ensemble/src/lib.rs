@@ -22,7 +22,8 @@
 //! - `runs/NAME/`: member NAME's `amorph cycle` run directory (`results.json`, checkpoints, …).
 //! - `failed/NAME.txt`: the error of the member's last failed attempt.
 //! - `logs/`: the members' output (`NAME.log` locally, `slurm-JOB_TASK.out` on Slurm).
-//! - `slurm.sbatch`: the job array ([`write_sbatch`]); `summary.{json,csv,md}` ([`gather`]).
+//! - `slurm.sbatch`: the job array ([`write_sbatch`]); `summary.{json,csv,md}` ([`gather`])
+//!   and the figure `summary.{svg,png}` ([`write_figure`]).
 //!
 //! ## Invariants
 //! - A member's state is read from its files alone ([`member_state`]): done
@@ -35,6 +36,7 @@
 //!   `summary.json`.
 //! - Members are read through the JSON form of their results only (see [`gather`]).
 
+mod figure;
 mod gather;
 mod plan;
 mod run;
@@ -44,6 +46,7 @@ mod status;
 
 use std::path::PathBuf;
 
+pub use figure::{summary_panels, write_figure};
 pub use gather::{
     Group, LeftOut, QUANTITIES, Stat, Summary, gather, member_values, summary_csv, summary_md,
     write_summary,

@@ -28,7 +28,8 @@ enum EnsembleCommand {
     Status(StatusArgs),
     /// Write DIR/slurm.sbatch, a job array with one member per task, and print the sbatch line.
     Slurm(SlurmArgs),
-    /// Pool the members over seeds into DIR/summary.json, summary.csv and summary.md.
+    /// Pool the members over seeds into DIR/summary.json, summary.csv and summary.md, and
+    /// draw them in DIR/summary.svg and summary.png (each quantity against the swept one).
     Gather(GatherArgs),
 }
 
@@ -311,7 +312,7 @@ fn gather(a: &GatherArgs) -> anyhow::Result<()> {
     amorph_ensemble::write_summary(&e, &s)?;
     print!("{}", amorph_ensemble::summary_md(&s));
     eprintln!(
-        "wrote {0}/summary.json, {0}/summary.csv, {0}/summary.md",
+        "wrote {0}/summary.json, {0}/summary.csv, {0}/summary.md and the figure {0}/summary.{{svg,png}}",
         e.dir.display()
     );
     Ok(())

@@ -1,4 +1,5 @@
-//! Figures: grids of x–y panels written as SVG and PNG.
+//! Figures: grids of x–y panels written as SVG and PNG, for `amorph ensemble gather`
+//! (amorph-ensemble) and the `cargo xtask` studies.
 //!
 //! The caller builds [`Panel`]s of [`Series`] (measured profiles as points with error bars,
 //! theory curves as lines) and [`plot_panels`] lays them out on a grid and writes
@@ -24,9 +25,22 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use anyhow::{Context, anyhow, ensure};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+/// What went wrong drawing or writing a figure (the message names the file or series).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct PlotError(pub String);
+
+/// `Err(PlotError(format!(...)))` unless `cond`.
+macro_rules! ensure {
+    ($cond:expr, $($fmt:tt)+) => {
+        if !$cond {
+            return Err(PlotError(format!($($fmt)+)));
+        }
+    };
+}
 
 /// One data set of a panel: points (optionally with symmetric error bars) or a line.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -63,7 +77,7 @@ impl Series {
         }
     }
 
-    fn check(&self, what: &str) -> anyhow::Result<()> {
+    fn check(&self, what: &str) -> Result<(), PlotError> {
         ensure!(
             self.x.len() == self.y.len(),
             "{what} {:?}: x has {} values, y has {}",
@@ -124,8 +138,8 @@ const LINE_COLOURS: [RGBColor; 6] = [
 
 /// Registers the embedded DejaVu Sans once per process under the generic families plotters
 /// asks for.
-fn ensure_font() -> anyhow::Result<()> {
-    static FONT_BYTES: &[u8] = include_bytes!("../../data/fonts/DejaVuSans.ttf");
+fn ensure_font() -> Result<(), PlotError> {
+    static FONT_BYTES: &[u8] = include_bytes!("../../../data/fonts/DejaVuSans.ttf");
     static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
     REGISTERED
         .get_or_init(|| {
@@ -143,7 +157,7 @@ fn ensure_font() -> anyhow::Result<()> {
             Ok(())
         })
         .clone()
-        .map_err(|e| anyhow!(e))
+        .map_err(PlotError)
 }
 
 /// `stem` with `.ext` appended (not substituted: "fig_eps0.05" keeps its dot).
@@ -156,7 +170,7 @@ fn with_ext(stem: &Path, ext: &str) -> PathBuf {
 
 /// Draws `panels` on a grid of `cols` columns (rows as needed, filled row by row) and writes
 /// `<path_stem>.svg` and `<path_stem>.png`, creating the parent directory if needed.
-pub fn plot_panels(path_stem: &Path, panels: &[Panel], cols: usize) -> anyhow::Result<()> {
+pub fn plot_panels(path_stem: &Path, panels: &[Panel], cols: usize) -> Result<(), PlotError> {
     ensure!(cols > 0, "plot_panels: cols must be at least 1");
     ensure!(!panels.is_empty(), "plot_panels: no panels to draw");
     for p in panels {
@@ -169,7 +183,8 @@ pub fn plot_panels(path_stem: &Path, panels: &[Panel], cols: usize) -> anyhow::R
     }
     ensure_font()?;
     if let Some(dir) = path_stem.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| PlotError(format!("creating {}: {e}", dir.display())))?;
     }
     let cols = cols.min(panels.len());
     let rows = panels.len().div_ceil(cols);
@@ -179,17 +194,17 @@ pub fn plot_panels(path_stem: &Path, panels: &[Panel], cols: usize) -> anyhow::R
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw_grid(&root, panels, rows, cols)
-            .with_context(|| format!("drawing {}", svg.display()))?;
+            .map_err(|e| PlotError(format!("drawing {}: {e}", svg.display())))?;
         root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", svg.display()))?;
+            .map_err(|e| PlotError(format!("writing {}: {e}", svg.display())))?;
     }
     let png = with_ext(path_stem, "png");
     {
         let root = BitMapBackend::new(&png, size).into_drawing_area();
         draw_grid(&root, panels, rows, cols)
-            .with_context(|| format!("drawing {}", png.display()))?;
+            .map_err(|e| PlotError(format!("drawing {}: {e}", png.display())))?;
         root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", png.display()))?;
+            .map_err(|e| PlotError(format!("writing {}: {e}", png.display())))?;
     }
     Ok(())
 }
@@ -199,11 +214,11 @@ fn draw_grid<DB: DrawingBackend>(
     panels: &[Panel],
     rows: usize,
     cols: usize,
-) -> anyhow::Result<()> {
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+) -> Result<(), PlotError> {
+    root.fill(&WHITE).map_err(|e| PlotError(e.to_string()))?;
     let areas = root.split_evenly((rows, cols));
     for (panel, area) in panels.iter().zip(areas.iter()) {
-        draw_panel(area, panel).with_context(|| format!("panel {:?}", panel.title))?;
+        draw_panel(area, panel).map_err(|e| PlotError(format!("panel {:?}: {e}", panel.title)))?;
     }
     Ok(())
 }
@@ -291,8 +306,8 @@ fn legend_corner(panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> S
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
-) -> anyhow::Result<()> {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+) -> Result<(), PlotError> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError(e.to_string());
     let ((x0, x1), (y0, y1)) = data_ranges(panel);
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, (FONT, 20))
