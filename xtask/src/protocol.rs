@@ -8,7 +8,10 @@
 //! (ΔE/A)/(κo² I), how often E_1 < E_b, and the fraction of disks that rearranged
 //! (|X_f − X_b| > 0.1 R1). Writes `target/paper/protocol.{md,csv}` and
 //! `target/paper/protocol-runs.csv` (one line per run); resumable (finished runs are
-//! read back, interrupted ones resume from their checkpoints).
+//! read back, interrupted ones resume from their checkpoints). A run that fails (a
+//! relaxation that does not converge, say) does not stop the study: its error goes to
+//! its directory's `failed.txt`, the table lists it, and later invocations skip it until
+//! that file is deleted.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -285,6 +288,8 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let out = crate::root().join("target/paper");
     std::fs::create_dir_all(&out)?;
     let mut rows: Vec<RunRow> = Vec::new();
+    // (group, seed, error) of the runs that failed
+    let mut failed: Vec<(String, u64, String)> = Vec::new();
     for seed in args.seed_from..=args.seeds {
         let mut pack = PackParams {
             n,
@@ -309,7 +314,21 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 ..CycleParams::default()
             };
             let dir = base.join(g.name).join(format!("seed-{seed}"));
-            let res: CycleResults = if dir.join("results.json").exists() {
+            let failed_file = dir.join(FAILED_FILE);
+            let res: CycleResults = if !dir.join("results.json").exists() && failed_file.exists() {
+                // a run that failed is not retried by itself (it may have spent an hour
+                // failing); the study goes on without it and lists it
+                let why = std::fs::read_to_string(&failed_file)?;
+                if !args.report {
+                    eprintln!(
+                        "protocol: {} seed {seed} failed before; delete {} to retry it",
+                        g.name,
+                        failed_file.display()
+                    );
+                }
+                failed.push((g.name.to_string(), seed, why.trim().to_string()));
+                continue;
+            } else if dir.join("results.json").exists() {
                 let res: CycleResults =
                     serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?;
                 // a finished run serves the study if it ran every inflation asked for
@@ -342,8 +361,20 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 eprintln!("protocol: {} seed {seed} (N = {n}) ...", g.name);
                 // long runs (a damped leg at N = 80,000 takes hours) say where they are
                 let mut printer = crate::paper_cycle::progress_printer_every(60.0);
-                let res = run_cycle(&params, &dir, resume, &mut printer)
-                    .with_context(|| format!("{} seed {seed}", g.name))?;
+                let res = match run_cycle(&params, &dir, resume, &mut printer) {
+                    Ok(res) => res,
+                    Err(e) => {
+                        // one failed run (a relaxation that does not converge near
+                        // jamming, say) must not stop an ensemble: record it and go on
+                        let why = e.to_string();
+                        eprintln!("protocol: {} seed {seed} failed: {why}", g.name);
+                        std::fs::create_dir_all(&dir)?;
+                        amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
+                        failed.push((g.name.to_string(), seed, why));
+                        write_tables(&out, n, args, &chosen, &rows, &failed)?;
+                        continue;
+                    }
+                };
                 if !ck.exists() {
                     // atomically: another process of the study may be reading it
                     std::fs::create_dir_all(shared.join("checkpoints"))?;
@@ -403,11 +434,11 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 rows.push(rr);
             }
             if !args.report {
-                write_tables(&out, n, args, &chosen, &rows)?;
+                write_tables(&out, n, args, &chosen, &rows, &failed)?;
             }
         }
     }
-    write_tables(&out, n, args, &chosen, &rows)?;
+    write_tables(&out, n, args, &chosen, &rows, &failed)?;
     let stem = stem(n, args);
     println!(
         "{}",
@@ -415,6 +446,9 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// In a run directory: the error of a run that failed (the study skips it until deleted).
+const FAILED_FILE: &str = "failed.txt";
 
 /// The default study writes protocol.*, others carry N, P and the variant in the name.
 fn stem(n: usize, args: &ProtocolArgs) -> String {
@@ -431,6 +465,7 @@ fn write_tables(
     args: &ProtocolArgs,
     chosen: &[&Group],
     rows: &[RunRow],
+    failed: &[(String, u64, String)],
 ) -> anyhow::Result<()> {
     let mut runs = String::from(
         "group,seed,inflation,delta_e_percent,delta_p_percent,e_b,e_1,p_f,kappa_e,kappa_o,chi2_dof,ratio,rearranged_fraction,dem_steps,fire_steps,dissipated,seconds\n",
@@ -529,6 +564,12 @@ fn write_tables(
             let (m, se, _) = mean_se(&col(|r| r.rearranged));
             let _ = writeln!(line, ",{below},{m:?},{se:?}");
             csv.push_str(&line);
+        }
+    }
+    if !failed.is_empty() {
+        md.push_str("\nFailed runs (not in the table; delete the run's `failed.txt` to retry):\n");
+        for (g, seed, why) in failed {
+            let _ = writeln!(md, "- `{g}` seed {seed}: {why}");
         }
     }
     md.push_str("\nGroups:\n");
