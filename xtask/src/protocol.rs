@@ -53,9 +53,11 @@ pub struct ProtocolArgs {
     report: bool,
     /// Preparation: `random` (placement, FIRE, pressure search), `compress` (the
     /// research line's stepwise compression of the wall by 0.05 from Φ = 0.80, FIRE after
-    /// each step, then the pressure search) or `anneal` (random, then 3 cycles of a 5 %
-    /// inflation, then the pressure search again).
-    #[arg(long, default_value = "random", value_parser = ["random", "compress", "anneal"])]
+    /// each step, then the pressure search), `compress-dem` (the same compression with each
+    /// step relaxed as the research line prepares: γ_n = 500 + γ_v = 0.4, dt = 10⁻⁴, to
+    /// rest, then FIRE) or `anneal` (random, then 3 cycles of a 5 % inflation, then the
+    /// pressure search again).
+    #[arg(long, default_value = "random", value_parser = ["random", "compress", "compress-dem", "anneal"])]
     prep: String,
     /// Stiffness of the outer wall as a multiple of k_n (the research line's: 5).
     #[arg(long, default_value_t = 1.0)]
@@ -80,10 +82,13 @@ impl ProtocolArgs {
     fn apply_prep(&self, pack: &mut PackParams) {
         pack.contact.wall_kn_factor = self.wall_kn_factor;
         match self.prep.as_str() {
-            "compress" => {
+            "compress" | "compress-dem" => {
                 pack.route = Route::Compress {
                     step: 0.05,
                     phi_dilute: 0.80,
+                };
+                if self.prep == "compress-dem" {
+                    pack.dynamics = dem(1e-4, 500.0, 0.4, Handoff::default());
                 }
             }
             "anneal" => {
