@@ -310,6 +310,9 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         };
         args.apply_prep(&mut pack);
         let shared = base.join(format!("prepared-seed-{seed}"));
+        // the error of this seed's preparation, if it failed: the groups share it, so the
+        // others fail with it instead of preparing again
+        let mut prep_failed: Option<String> = None;
         for g in &chosen {
             let params = CycleParams {
                 pack: pack.clone(),
@@ -320,6 +323,14 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             };
             let dir = base.join(g.name).join(format!("seed-{seed}"));
             let failed_file = dir.join(FAILED_FILE);
+            if let Some(why) = &prep_failed {
+                if !dir.join("results.json").exists() && !args.report {
+                    std::fs::create_dir_all(&dir)?;
+                    amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
+                    failed.push((g.name.to_string(), seed, why.clone()));
+                    continue;
+                }
+            }
             let res: CycleResults = if !dir.join("results.json").exists() && failed_file.exists() {
                 // a run that failed is not retried by itself (it may have spent an hour
                 // failing); the study goes on without it and lists it
@@ -373,6 +384,9 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                         // jamming, say) must not stop an ensemble: record it and go on
                         let why = e.to_string();
                         eprintln!("protocol: {} seed {seed} failed: {why}", g.name);
+                        if !dir.join("checkpoints/prepared.cbor").exists() {
+                            prep_failed = Some(why.clone());
+                        }
                         std::fs::create_dir_all(&dir)?;
                         amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
                         failed.push((g.name.to_string(), seed, why));
