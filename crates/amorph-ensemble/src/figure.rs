@@ -36,9 +36,12 @@ fn distinct(xs: impl Iterator<Item = f64>) -> Vec<f64> {
 }
 
 /// The figure's panels: one per quantity, one series per set of groups that share every
-/// parameter but the abscissa.
+/// parameter but the abscissa (none for a summary without groups).
 pub fn summary_panels(s: &Summary) -> Vec<Panel> {
     let gs = &s.groups;
+    if gs.is_empty() {
+        return Vec::new();
+    }
     // the abscissa: the parameter with the most distinct values
     let counts: Vec<usize> = (0..5)
         .map(|k| distinct(gs.iter().map(|g| params(g)[k].1)).len())
@@ -110,11 +113,12 @@ pub fn summary_panels(s: &Summary) -> Vec<Panel> {
 /// Write `summary.svg` and `summary.png` into `dir`: drawn under temporary names, then
 /// renamed, so a reader never sees half a figure.
 pub fn write_figure(dir: &Path, s: &Summary) -> Result<(), EnsembleError> {
-    if s.groups.is_empty() {
+    let panels = summary_panels(s);
+    if panels.is_empty() {
         return Ok(());
     }
     let tmp = dir.join(".summary-figure.tmp");
-    plot_panels(&tmp, &summary_panels(s), 3)
+    plot_panels(&tmp, &panels, 3)
         .map_err(|e| EnsembleError::Io(format!("cannot draw the summary figure: {e}")))?;
     for ext in ["svg", "png"] {
         let (from, to) = (
