@@ -557,14 +557,17 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
     // resuming with other parameters is refused
     for other_params in [
         params(N, REF_SEED + 1, P_HIGH, &INFLATIONS),
-        params(N, REF_SEED, P_HIGH, &[0.1, 0.2]),
+        CycleParams {
+            substeps: 2,
+            ..p.clone()
+        },
     ] {
         match run_cycle(&other_params, &dir, true, &mut go) {
             Err(e @ CycleError::ParamsMismatch { .. }) => {
                 let m = e.to_string();
                 assert!(m.contains("different parameters"), "{m}");
                 // and says which
-                assert!(m.contains("pack.seed:") || m.contains("inflations:"), "{m}");
+                assert!(m.contains("pack.seed:") || m.contains("substeps:"), "{m}");
             }
             other => panic!("expected a ParamsMismatch error, got {other:?}"),
         }
@@ -597,14 +600,38 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
         read(&reference.dir.join("results.json")),
         "resumed results.json differs from the uninterrupted run"
     );
-    // the finished run resumed with other inflations: refused, results.json kept (its
-    // stages would be computed and its results replaced by theirs)
+    // the finished run resumed without one of its inflations: refused, results.json kept
+    // (its results would be replaced by a table without that row)
     let before = read(&dir.join("results.json"));
-    match run_cycle(&params(N, REF_SEED, P_HIGH, &[0.2]), &dir, true, &mut go) {
+    match run_cycle(&params(N, REF_SEED, P_HIGH, &[0.1, 0.2]), &dir, true, &mut go) {
         Err(e @ CycleError::ParamsMismatch { .. }) => {
-            assert!(e.to_string().contains("inflations:"), "{e}")
+            let m = e.to_string();
+            assert!(m.contains("inflations:") && m.contains("without 0.25"), "{m}")
         }
         other => panic!("expected a ParamsMismatch error, got {other:?}"),
     }
     assert_eq!(read(&dir.join("results.json")), before);
+
+    // resumed with one more inflation, it computes that inflation's cycle only, and the
+    // rows it had are unchanged (every inflation's cycle starts from the prepared packing)
+    let mut started = Vec::new();
+    let extended = run_cycle(
+        &params(N, REF_SEED, P_HIGH, &[0.1, 0.25, 0.15]),
+        &dir,
+        true,
+        &mut |ev| {
+            if let CycleEvent::Stage(s) = ev {
+                started.push(s.to_string());
+            }
+            ControlFlow::Continue(())
+        },
+    )
+    .unwrap_or_else(|e| panic!("extending the run failed: {e}"));
+    assert_eq!(started, ["eps-0.1500-inflated", "eps-0.1500-final"]);
+    assert_eq!(extended.rows.len(), 3);
+    let json = |r: &Row| serde_json::to_string(r).unwrap();
+    for (a, b) in extended.rows[..2].iter().zip(&reference.results.rows) {
+        assert_eq!(json(a), json(b), "a row changed when the run was extended");
+    }
+    assert_eq!(extended.rows[2].inflation, 0.15);
 }

@@ -351,19 +351,42 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 // (with the same parameters otherwise)
                 let mut want = params.clone();
                 want.inflations = res.params.inflations.clone();
-                // (tabulating only, a run with fewer inflations contributes those it has)
-                let missing = !args
-                    .inflations
-                    .iter()
-                    .all(|e| res.params.inflations.contains(e));
-                if res.params != want || (missing && !args.report) {
+                if res.params != want {
                     anyhow::bail!(
-                        "{} holds a finished run with other parameters (inflations {:?}); move it away to rerun it with these",
+                        "{} holds a finished run with other parameters; move it away to rerun it with these",
                         dir.display(),
-                        res.params.inflations
                     );
                 }
-                res
+                let missing: Vec<f64> = args
+                    .inflations
+                    .iter()
+                    .copied()
+                    .filter(|e| !res.params.inflations.contains(e))
+                    .collect();
+                if missing.is_empty() || args.report {
+                    // (tabulating only, a run with fewer inflations contributes those it has)
+                    res
+                } else {
+                    // extend it: its own inflations first (their rows are kept), then the
+                    // new ones, each a cycle from the same prepared packing
+                    want.inflations.extend(&missing);
+                    eprintln!(
+                        "protocol: {} seed {seed} extended by ε = {missing:?} ...",
+                        g.name
+                    );
+                    let mut printer = crate::paper_cycle::progress_printer_every(60.0);
+                    match run_cycle(&want, &dir, true, &mut printer) {
+                        Ok(res) => res,
+                        Err(e) => {
+                            let why = e.to_string();
+                            eprintln!("protocol: {} seed {seed} failed: {why}", g.name);
+                            amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
+                            failed.push((g.name.to_string(), seed, why));
+                            write_tables(&out, n, args, &chosen, &rows, &failed)?;
+                            continue;
+                        }
+                    }
+                }
             } else if args.report {
                 continue;
             } else {

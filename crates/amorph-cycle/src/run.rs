@@ -514,10 +514,12 @@ impl Ctx<'_, '_> {
 }
 
 /// Whether what was stored at `path` with `stored` serves a run with `now`: the same
-/// parameters but `cycles` (a stage's result does not depend on how many cycles follow
-/// it, so a run resumed with more cycles extends the one it finds), or with `pack_only`
-/// the same `pack` (the prepared packing depends on the preparation alone, so runs that
-/// differ in what follows can share it). Otherwise an error naming the differences.
+/// parameters but `cycles` and `inflations` (a stage's result does not depend on how many
+/// cycles follow it, nor on the other inflations, since every inflation's cycle starts
+/// from the prepared packing; so a run resumed with more cycles or more inflations extends
+/// the one it finds), or with `pack_only` the same `pack` (the prepared packing depends on
+/// the preparation alone, so runs that differ in what follows can share it). Otherwise an
+/// error naming the differences.
 fn same_run(
     stored: &CycleParams,
     now: &CycleParams,
@@ -533,6 +535,7 @@ fn same_run(
     } else {
         CycleParams {
             cycles: now.cycles,
+            inflations: now.inflations.clone(),
             ..stored.clone()
         }
     };
@@ -736,6 +739,25 @@ pub fn run_cycle(
             .and_then(|v| serde_json::from_value::<CycleParams>(v.get("params")?.clone()).ok());
         if let Some(old) = old {
             same_run(&old, params, false, &dir.join("results.json"))?;
+            // more inflations extend a finished run; fewer would replace its results.json
+            // by one without the rows of the others
+            let dropped: Vec<String> = old
+                .inflations
+                .iter()
+                .filter(|e| !params.inflations.contains(e))
+                .map(|e| format!("{e}"))
+                .collect();
+            if !dropped.is_empty() {
+                return Err(CycleError::ParamsMismatch {
+                    differences: format!(
+                        "inflations: {:?} → {:?}, without {} (resume with all of the run's inflations, plus any new ones, to extend it)",
+                        old.inflations,
+                        params.inflations,
+                        dropped.join(", ")
+                    ),
+                    path: dir.join("results.json"),
+                });
+            }
         }
     }
     for sub in ["checkpoints", "configs", "profiles", "dissipation"] {
