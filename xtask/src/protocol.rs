@@ -621,5 +621,188 @@ fn write_tables(
     md.push_str("\nRearranged fraction: disks with |X_f − X_b| > 0.1 R1 = 0.045; a run is spanning when that fraction exceeds 0.5. The paper: ΔE 7.9–21.6 % with ΔP 7.3–21.5 % at P = 0.41; ΔE/E_b ~ 10⁻⁵ at P = 30.\n");
     amorph_io::write_atomic(&out.join(format!("{stem}.md")), md.as_bytes())?;
     amorph_io::write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes())?;
+    let paper = if args.pressure == 0.41 {
+        crate::paper::paper_table(&crate::root())?
+    } else {
+        Vec::new()
+    };
+    let panels = figure_panels(chosen, rows, &paper);
+    if !panels.is_empty() {
+        amorph_plot::plot_panels(&out.join(&stem), &panels, 2)?;
+    }
     Ok(())
+}
+
+/// The study's figure: ΔE %, ΔP % and κo against ε, mean ± standard error per group, with
+/// the paper's Table 1 as a line (`paper` empty when the study is not at the paper's
+/// pressure), and the rearranged fraction of every run, so that its distribution shows.
+/// No panels when no run has finished.
+fn figure_panels(
+    chosen: &[&Group],
+    rows: &[RunRow],
+    paper: &[crate::paper::PaperRow],
+) -> Vec<amorph_plot::Panel> {
+    use amorph_plot::{Panel, Series};
+    if rows.is_empty() {
+        return Vec::new();
+    }
+    let groups: Vec<&str> = chosen
+        .iter()
+        .map(|g| g.name)
+        .filter(|name| rows.iter().any(|r| r.group == *name))
+        .collect();
+    let mut eps: Vec<f64> = rows.iter().map(|r| r.eps).collect();
+    eps.sort_by(f64::total_cmp);
+    eps.dedup();
+    let mean_series = |name: &str, f: fn(&RunRow) -> f64| {
+        let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
+        for &eps_k in &eps {
+            let v: Vec<f64> = rows
+                .iter()
+                .filter(|r| r.group == name && r.eps == eps_k)
+                .map(f)
+                .collect();
+            let (m, se, k) = mean_se(&v);
+            if k > 0 {
+                x.push(eps_k);
+                y.push(m);
+                e.push(if se.is_finite() { se } else { 0.0 });
+            }
+        }
+        let seeds = rows
+            .iter()
+            .filter(|r| r.group == name)
+            .map(|r| r.seed)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len();
+        Series::with_err(format!("{name} ({seeds} seeds)"), x, y, e)
+    };
+    let paper_line = |label: &str, f: fn(&crate::paper::PaperRow) -> f64| {
+        Series::new(
+            label,
+            paper.iter().map(|r| r.epsilon()).collect(),
+            paper.iter().map(f).collect(),
+        )
+    };
+    // the paper's P_b
+    const P_B: f64 = 0.41;
+    let mut panels = Vec::new();
+    for (title, y_label, f, pf) in [
+        (
+            "(a) energy lost over the cycle",
+            "ΔE %",
+            (|r: &RunRow| r.delta_e_percent) as fn(&RunRow) -> f64,
+            (|r: &crate::paper::PaperRow| r.delta_e_percent)
+                as fn(&crate::paper::PaperRow) -> f64,
+        ),
+        (
+            "(b) pressure drop",
+            "ΔP % = 100 (P_b − P_f)/P_b",
+            |r| r.delta_p_percent,
+            |r| 100.0 * (P_B - r.p_f) / P_B,
+        ),
+        ("(c) odd screening", "κo", |r| r.kappa_o, |r| r.kappa_o),
+    ] {
+        let mut lines = Vec::new();
+        if !paper.is_empty() {
+            lines.push(paper_line("paper, N = 80,000", pf));
+        }
+        panels.push(Panel {
+            title: title.into(),
+            x_label: "ε".into(),
+            y_label: y_label.into(),
+            points: groups.iter().map(|g| mean_series(g, f)).collect(),
+            lines,
+        });
+    }
+    // every run, each group's points shifted a little in ε so that they do not overlap
+    let width = eps.windows(2).map(|w| w[1] - w[0]).fold(0.05, f64::min);
+    let k = groups.len().max(1) as f64;
+    let points = groups
+        .iter()
+        .enumerate()
+        .map(|(gi, g)| {
+            let shift = width * 0.5 * ((gi as f64 + 0.5) / k - 0.5);
+            let sel: Vec<&RunRow> = rows.iter().filter(|r| r.group == *g).collect();
+            Series::new(
+                g.to_string(),
+                sel.iter().map(|r| r.eps + shift).collect(),
+                sel.iter().map(|r| r.rearranged).collect(),
+            )
+        })
+        .collect();
+    panels.push(Panel {
+        title: "(d) every run: disks moved by > 0.1 R1".into(),
+        x_label: "ε (groups offset)".into(),
+        y_label: "rearranged fraction".into(),
+        points,
+        lines: vec![],
+    });
+    panels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(group: &str, seed: u64, eps: f64, de: f64, rearranged: f64) -> RunRow {
+        RunRow {
+            group: group.into(),
+            seed,
+            eps,
+            delta_e_percent: de,
+            delta_p_percent: de / 2.0,
+            e_b: 1.0,
+            e_1: 1.1,
+            p_f: 0.4,
+            kappa_e: 0.1,
+            kappa_o: 0.05,
+            chi2_dof: 3.0,
+            ratio: f64::NAN,
+            rearranged,
+            dem_steps: 0,
+            fire_steps: 10,
+            dissipated: 0.0,
+            seconds: 1.0,
+        }
+    }
+
+    #[test]
+    fn figure_has_group_means_the_paper_and_every_run() {
+        let gs = groups();
+        let chosen: Vec<&Group> = gs
+            .iter()
+            .filter(|g| ["fire", "visc-1", "dem-gn50"].contains(&g.name))
+            .collect();
+        assert!(figure_panels(&chosen, &[], &[]).is_empty());
+        let rows = vec![
+            row("fire", 1, 0.05, 1.0, 0.01),
+            row("fire", 2, 0.05, 3.0, 0.02),
+            row("fire", 1, 0.25, 10.0, 0.1),
+            row("visc-1", 1, 0.25, 20.0, 0.6),
+        ];
+        let paper = crate::paper::paper_table(&crate::root()).unwrap();
+        let panels = figure_panels(&chosen, &rows, &paper);
+        assert_eq!(panels.len(), 4);
+        // a group without runs gets no series
+        let de = &panels[0];
+        assert_eq!(de.points.len(), 2);
+        assert_eq!(de.points[0].label, "fire (2 seeds)");
+        assert_eq!(de.points[0].x, [0.05, 0.25]);
+        assert_eq!(de.points[0].y, [2.0, 10.0]);
+        let se = de.points[0].err.as_ref().unwrap();
+        assert!((se[0] - 1.0).abs() < 1e-12, "{se:?}");
+        assert_eq!(se[1], 0.0, "one run has no standard error");
+        assert_eq!(de.points[1].y, [20.0]);
+        // the paper's line: ΔE at ε = 25 % is 21.58 %, ΔP from its P_f = 0.322
+        assert_eq!(de.lines[0].y[3], 21.58);
+        let dp = &panels[1].lines[0];
+        assert!((dp.y[3] - 100.0 * (0.41 - 0.322) / 0.41).abs() < 1e-9, "{:?}", dp.y);
+        // every run appears in the last panel, the groups side by side
+        let every = &panels[3];
+        assert_eq!(every.points[0].y, [0.01, 0.02, 0.1]);
+        assert!(every.points[0].x[0] < 0.05 && every.points[1].x[0] > 0.25);
+        // away from the paper's pressure, no paper line
+        assert!(figure_panels(&chosen, &rows, &[])[0].lines.is_empty());
+    }
 }
