@@ -44,7 +44,8 @@ pub struct ProtocolArgs {
     /// Target pressure of the preparation.
     #[arg(long, default_value_t = 0.41)]
     pressure: f64,
-    /// Run only these groups (names as in the table); default: all but fire-qs100.
+    /// Run only these groups (names as in the table); default: all but fire-qs100 and the
+    /// checks of another group (visc-1-late, visc-1-dt2.5e-4).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<String>>,
     /// Only tabulate the runs that have finished (run nothing), e.g. while several
@@ -176,6 +177,14 @@ fn groups() -> Vec<Group> {
             substeps: 1,
         });
     }
+    // the same viscous damping at half the time step: does ΔE depend on dt?
+    g.push(Group {
+        name: "visc-1-dt2.5e-4",
+        what: "γ_v = 1 only, dt = 2.5e-4 (half visc-1's), to rest (F_max < 10⁻³, KE/N < 10⁻⁸), then FIRE"
+            .into(),
+        dynamics: dem(2.5e-4, 0.0, 1.0, quiet),
+        substeps: 1,
+    });
     // the same viscous damping with a 100× later hand-off: does FIRE's part matter?
     g.push(Group {
         name: "visc-1-late",
@@ -282,7 +291,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         }
         None => all
             .iter()
-            .filter(|g| !matches!(g.name, "fire-qs100" | "visc-1-late"))
+            .filter(|g| !matches!(g.name, "fire-qs100" | "visc-1-late" | "visc-1-dt2.5e-4"))
             .collect(),
     };
     let base: PathBuf = crate::root().join(format!(
