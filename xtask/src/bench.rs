@@ -6,6 +6,8 @@
 //! 2. Relaxation of N = 10,000 disks from a random start at Φ = 0.85 (central disk
 //!    counted, over π r_out², i.e. r_out = 60.638 as in the LAMMPS reference) to
 //!    F_max < 1e-6: FIRE steps, force evaluations, wall time.
+//! 3. With `--dem`: the damped dynamics' step (contact-damped and viscous) against a FIRE
+//!    step on the packings of 1, back to back.
 
 use std::time::Instant;
 
@@ -37,6 +39,10 @@ pub struct BenchArgs {
     /// back, and print the ratio of wall times.
     #[arg(long)]
     vs_lammps: bool,
+    /// Also time the damped dynamics of the protocol study (contact-damped and viscous
+    /// steps) against a FIRE step on the same packings, back to back.
+    #[arg(long)]
+    dem: bool,
     /// N of the relaxation from random (and of the LAMMPS comparison).
     #[arg(long, default_value_t = 10_000)]
     relax_n: usize,
@@ -144,6 +150,63 @@ fn per_step(
     })
 }
 
+/// µs per disk-step of `steps` damped-dynamics steps (`amorph_dynamics::Dem::run`, from
+/// rest) on the same perturbed packing as [`per_step`]: velocity Verlet, the damped contact
+/// law, list upkeep, the dampers' tallies and the sums a relaxation's stop test reads.
+fn per_step_dem(
+    cfg: &Config,
+    threads: usize,
+    steps: u64,
+    contact: ContactParams,
+    params: amorph_dynamics::DemParams,
+) -> anyhow::Result<f64> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| {
+        let mut c = cfg.clone();
+        c.r_in *= 1.15;
+        let mut dem = amorph_dynamics::Dem::new(&c, contact, params)?;
+        let t0 = Instant::now();
+        dem.run(&mut c, steps, &mut |_| {})?;
+        Ok(t0.elapsed().as_secs_f64() * 1e6 / (steps as f64 * cfg.n() as f64))
+    })
+}
+
+/// The damped dynamics of the protocol study against a FIRE step, back to back on one
+/// packing: contact damping (γ_n = 500, γ_v = 0.5, the tallies of both channels on) and the
+/// viscous protocol (`visc-1`: γ_n = 0, γ_v = 1, whose step skips the dashpot), dt = 5·10⁻⁴.
+fn dem_table(args: &BenchArgs, contact: ContactParams, kernel: Kernel) -> anyhow::Result<()> {
+    let damped = amorph_dynamics::DemParams {
+        dt: 5e-4,
+        gamma_n: 500.0,
+        gamma_viscous: 0.5,
+        limit_damping: false,
+    };
+    let viscous = amorph_dynamics::DemParams {
+        gamma_n: 0.0,
+        gamma_viscous: 1.0,
+        ..damped
+    };
+    println!("\nDamped dynamics against FIRE (µs per disk-step; target: damped ≤ 1.3 × FIRE)");
+    println!("| N | threads | FIRE | damped (γ_n 500, γ_v 0.5) | viscous (γ_v 1) | damped / FIRE | viscous / FIRE |");
+    println!("|---|---|---|---|---|---|---|");
+    for &n in &args.n {
+        let cfg = relaxed_packing(n)?;
+        for threads in [1, 2] {
+            let fire = per_step(&cfg, threads, args.steps, contact, kernel)?;
+            let d = per_step_dem(&cfg, threads, args.steps, contact, damped)?;
+            let v = per_step_dem(&cfg, threads, args.steps, contact, viscous)?;
+            println!(
+                "| {n} | {threads} | {fire:.4} | {d:.4} | {v:.4} | {:.2} | {:.2} |",
+                d / fire,
+                v / fire
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Run the benchmarks and print the figures.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let contact = ContactParams {
@@ -163,6 +226,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             let us = per_step(&cfg, threads, args.steps, contact, kernel)?;
             println!("| {n} | {threads} | {us:.4} |");
         }
+    }
+    if args.dem {
+        dem_table(args, contact, kernel)?;
     }
     if !args.no_relax {
         let n = args.relax_n;
