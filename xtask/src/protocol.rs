@@ -45,7 +45,7 @@ pub struct ProtocolArgs {
     #[arg(long, default_value_t = 0.41)]
     pressure: f64,
     /// Run only these groups (names as in the table); default: all but fire-qs100 and the
-    /// checks of another group (visc-1-late, visc-1-dt2.5e-4).
+    /// checks of another group (visc-1-late, visc-1-dt2.5e-4, research-dt5e-4).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<String>>,
     /// Only tabulate the runs that have finished (run nothing), e.g. while several
@@ -210,6 +210,14 @@ fn groups() -> Vec<Group> {
         dynamics: dem(1e-4, 500.0, 0.9, quiet),
         substeps: 1,
     });
+    // the same at 5× the time step (dem-gn500's): does the research group's ΔE depend on dt?
+    g.push(Group {
+        name: "research-dt5e-4",
+        what: "research line at dt = 5e-4 (5× the research group's): γ_n = 500 + γ_v = 0.9, to rest, then FIRE"
+            .into(),
+        dynamics: dem(5e-4, 500.0, 0.9, quiet),
+        substeps: 1,
+    });
     g
 }
 
@@ -291,7 +299,12 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         }
         None => all
             .iter()
-            .filter(|g| !matches!(g.name, "fire-qs100" | "visc-1-late" | "visc-1-dt2.5e-4"))
+            .filter(|g| {
+                !matches!(
+                    g.name,
+                    "fire-qs100" | "visc-1-late" | "visc-1-dt2.5e-4" | "research-dt5e-4"
+                )
+            })
             .collect(),
     };
     let base: PathBuf = crate::root().join(format!(
