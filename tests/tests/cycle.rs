@@ -603,10 +603,18 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
     // the finished run resumed without one of its inflations: refused, results.json kept
     // (its results would be replaced by a table without that row)
     let before = read(&dir.join("results.json"));
-    match run_cycle(&params(N, REF_SEED, P_HIGH, &[0.1, 0.2]), &dir, true, &mut go) {
+    match run_cycle(
+        &params(N, REF_SEED, P_HIGH, &[0.1, 0.2]),
+        &dir,
+        true,
+        &mut go,
+    ) {
         Err(e @ CycleError::ParamsMismatch { .. }) => {
             let m = e.to_string();
-            assert!(m.contains("inflations:") && m.contains("without 0.25"), "{m}")
+            assert!(
+                m.contains("inflations:") && m.contains("without 0.25"),
+                "{m}"
+            )
         }
         other => panic!("expected a ParamsMismatch error, got {other:?}"),
     }

@@ -189,7 +189,9 @@ fn dem_table(args: &BenchArgs, contact: ContactParams, kernel: Kernel) -> anyhow
         ..damped
     };
     println!("\nDamped dynamics against FIRE (µs per disk-step; target: damped ≤ 1.3 × FIRE)");
-    println!("| N | threads | FIRE | damped (γ_n 500, γ_v 0.5) | viscous (γ_v 1) | damped / FIRE | viscous / FIRE |");
+    println!(
+        "| N | threads | FIRE | damped (γ_n 500, γ_v 0.5) | viscous (γ_v 1) | damped / FIRE | viscous / FIRE |"
+    );
     println!("|---|---|---|---|---|---|---|");
     for &n in &args.n {
         let cfg = relaxed_packing(n)?;

@@ -714,8 +714,7 @@ fn figure_panels(
             "(a) energy lost over the cycle",
             "ΔE %",
             (|r: &RunRow| r.delta_e_percent) as fn(&RunRow) -> f64,
-            (|r: &crate::paper::PaperRow| r.delta_e_percent)
-                as fn(&crate::paper::PaperRow) -> f64,
+            (|r: &crate::paper::PaperRow| r.delta_e_percent) as fn(&crate::paper::PaperRow) -> f64,
         ),
         (
             "(b) pressure drop",
@@ -819,7 +818,11 @@ mod tests {
         // the paper's line: ΔE at ε = 25 % is 21.58 %, ΔP from its P_f = 0.322
         assert_eq!(de.lines[0].y[3], 21.58);
         let dp = &panels[1].lines[0];
-        assert!((dp.y[3] - 100.0 * (0.41 - 0.322) / 0.41).abs() < 1e-9, "{:?}", dp.y);
+        assert!(
+            (dp.y[3] - 100.0 * (0.41 - 0.322) / 0.41).abs() < 1e-9,
+            "{:?}",
+            dp.y
+        );
         // every run appears in the last panel, the groups side by side
         let every = &panels[3];
         assert_eq!(every.points[0].y, [0.01, 0.02, 0.1]);
