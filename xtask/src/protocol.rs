@@ -336,7 +336,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         // others fail with it instead of preparing again
         let mut prep_failed: Option<String> = None;
         for g in &chosen {
-            let params = CycleParams {
+            let mut params = CycleParams {
                 pack: pack.clone(),
                 inflations: args.inflations.clone(),
                 substeps: g.substeps,
@@ -353,24 +353,12 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                     continue;
                 }
             }
-            let res: CycleResults = if !dir.join("results.json").exists() && failed_file.exists() {
-                // a run that failed is not retried by itself (it may have spent an hour
-                // failing); the study goes on without it and lists it
-                let why = std::fs::read_to_string(&failed_file)?;
-                if !args.report {
-                    eprintln!(
-                        "protocol: {} seed {seed} failed before; delete {} to retry it",
-                        g.name,
-                        failed_file.display()
-                    );
-                }
-                failed.push((g.name.to_string(), seed, why.trim().to_string()));
-                continue;
-            } else if dir.join("results.json").exists() {
+            // a finished run serves the study if it ran every inflation asked for (with the
+            // same parameters otherwise); one that lacks some is extended by them below
+            let mut finished: Option<CycleResults> = None;
+            if dir.join("results.json").exists() {
                 let res: CycleResults =
                     serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?;
-                // a finished run serves the study if it ran every inflation asked for
-                // (with the same parameters otherwise)
                 let mut want = params.clone();
                 want.inflations = res.params.inflations.clone();
                 if res.params != want {
@@ -387,28 +375,33 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                     .collect();
                 if missing.is_empty() || args.report {
                     // (tabulating only, a run with fewer inflations contributes those it has)
-                    res
+                    finished = Some(res);
                 } else {
-                    // extend it: its own inflations first (their rows are kept), then the
-                    // new ones, each a cycle from the same prepared packing
+                    // its own inflations first (their rows are kept), then the new ones,
+                    // each a cycle from the same prepared packing
                     want.inflations.extend(&missing);
                     eprintln!(
                         "protocol: {} seed {seed} extended by ε = {missing:?} ...",
                         g.name
                     );
-                    let mut printer = crate::paper_cycle::progress_printer_every(60.0);
-                    match run_cycle(&want, &dir, true, &mut printer) {
-                        Ok(res) => res,
-                        Err(e) => {
-                            let why = e.to_string();
-                            eprintln!("protocol: {} seed {seed} failed: {why}", g.name);
-                            amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
-                            failed.push((g.name.to_string(), seed, why));
-                            write_tables(&out, n, args, &chosen, &rows, &failed)?;
-                            continue;
-                        }
-                    }
+                    params = want;
                 }
+            }
+            let res: CycleResults = if let Some(res) = finished {
+                res
+            } else if !dir.join("results.json").exists() && failed_file.exists() {
+                // a run that failed is not retried by itself (it may have spent an hour
+                // failing); the study goes on without it and lists it
+                let why = std::fs::read_to_string(&failed_file)?;
+                if !args.report {
+                    eprintln!(
+                        "protocol: {} seed {seed} failed before; delete {} to retry it",
+                        g.name,
+                        failed_file.display()
+                    );
+                }
+                failed.push((g.name.to_string(), seed, why.trim().to_string()));
+                continue;
             } else if args.report {
                 continue;
             } else {
