@@ -113,6 +113,26 @@ fn relaxed_packing(n: usize) -> anyhow::Result<Config> {
     )
 }
 
+/// Inflation of the central disk that perturbs the relaxed packing before a timing.
+const BENCH_INFLATION: f64 = 1.15;
+
+/// `timed` on a fresh copy of `cfg`, in a pool of `threads` rayon threads; it returns the
+/// seconds its `steps` steps took, and this the µs per disk-step.
+fn us_per_disk_step(
+    cfg: &Config,
+    threads: usize,
+    steps: u64,
+    timed: impl FnOnce(Config) -> anyhow::Result<f64> + Send,
+) -> anyhow::Result<f64> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let secs = pool.install(|| timed(cfg.clone()))?;
+    Ok(secs * 1e6 / (steps as f64 * cfg.n() as f64))
+}
+
+/// µs per disk-step of `steps` FIRE steps (force kernel, FIRE update, list upkeep,
+/// convergence check) on `cfg` with the central disk inflated by 15 %.
 fn per_step(
     cfg: &Config,
     threads: usize,
@@ -120,14 +140,10 @@ fn per_step(
     contact: ContactParams,
     kernel: Kernel,
 ) -> anyhow::Result<f64> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
-    pool.install(|| {
-        let mut c = cfg.clone();
+    us_per_disk_step(cfg, threads, steps, |mut c| {
         let mut ff = ForceField::new(&c, contact)?;
         ff.set_kernel(kernel);
-        ff.set_r_in(c.r_in * 1.15);
+        ff.set_r_in(c.r_in * BENCH_INFLATION);
         let fire = FireParams {
             f_tol: 0.0,
             max_steps: steps,
@@ -139,14 +155,14 @@ fn per_step(
             Err(FireError::NotConverged { .. }) | Ok(_) => {}
             Err(e) => return Err(e.into()),
         }
-        let us = t0.elapsed().as_secs_f64() * 1e6 / (steps as f64 * cfg.n() as f64);
+        let secs = t0.elapsed().as_secs_f64();
         let list = ff.neighbour_list();
         eprintln!(
             "bench:   {threads} threads: {} list builds in {steps} steps, {:.2} list entries per disk",
             list.builds(),
-            list.len() as f64 / cfg.n() as f64
+            list.len() as f64 / c.n() as f64
         );
-        Ok(us)
+        Ok(secs)
     })
 }
 
@@ -160,16 +176,12 @@ fn per_step_dem(
     contact: ContactParams,
     params: amorph_dynamics::DemParams,
 ) -> anyhow::Result<f64> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
-    pool.install(|| {
-        let mut c = cfg.clone();
-        c.r_in *= 1.15;
+    us_per_disk_step(cfg, threads, steps, |mut c| {
+        c.r_in *= BENCH_INFLATION;
         let mut dem = amorph_dynamics::Dem::new(&c, contact, params)?;
         let t0 = Instant::now();
         dem.run(&mut c, steps, &mut |_| {})?;
-        Ok(t0.elapsed().as_secs_f64() * 1e6 / (steps as f64 * cfg.n() as f64))
+        Ok(t0.elapsed().as_secs_f64())
     })
 }
 
