@@ -65,6 +65,9 @@ impl Objective for Disks<'_> {
     fn evaluate(&mut self, x: &[f64], f: &mut [f64]) -> f64 {
         self.0.compute_flat(x, f).energy
     }
+    fn curvature_bound(&mut self, x: &[f64]) -> Option<f64> {
+        Some(self.0.curvature_bound(bytemuck::cast_slice(x)))
+    }
 }
 
 /// r_out for Φ = 0.85 with the central disk counted over π r_out² (the LAMMPS reference).

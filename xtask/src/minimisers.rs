@@ -21,8 +21,8 @@ use std::time::Instant;
 
 use amorph_contact::{Config, ContactParams, ForceField};
 use amorph_fire::{
-    FireError, FireParams, GradientError, GradientMethod, GradientParams, LineSearchKind, minimize,
-    minimize_gradient,
+    AdaptiveDtMax, FireError, FireParams, GradientError, GradientMethod, GradientParams,
+    LineSearchKind, minimize, minimize_gradient,
 };
 use amorph_packing::{PackParams, pack, random_placement};
 use serde::Serialize;
@@ -45,7 +45,9 @@ pub struct MinimisersArgs {
         default_value = "random,inflate-5,inflate-25"
     )]
     starts: Vec<String>,
-    /// Methods: fire, fire-dtmax6 (dt_max 6·10⁻³), fire-ndelay5 (N_delay 5),
+    /// Methods: fire, fire-dtmax6 (dt_max 6·10⁻³), fire-ndelay5 (N_delay 5), fire-adapt
+    /// and fire-adapt-F (dt_max from the curvature bound, fraction 0.5 or F of the
+    /// stable step),
     /// fire-nocap (no displacement cap), lbfgs-M (memory M), cg (Polak–Ribière+, restart
     /// every 200 iterations, first trial step 10⁻³), cg-STEP (first trial step STEP); a
     /// suffix -hz on lbfgs-M or cg[-STEP] takes the Hager–Zhang line search instead of
@@ -101,6 +103,22 @@ fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method>
             ..fire
         }),
         "fire-ndelay5" => Method::Fire(FireParams { n_delay: 5, ..fire }),
+        _ if base.starts_with("fire-adapt") => {
+            let fraction = match base.strip_prefix("fire-adapt-") {
+                None if base == "fire-adapt" => AdaptiveDtMax::default().fraction,
+                Some(f) => f.parse().map_err(|_| {
+                    anyhow::anyhow!("method {name:?}: the fraction after fire-adapt- must be a number, e.g. fire-adapt-0.5")
+                })?,
+                None => anyhow::bail!("unknown method {name:?}: did you mean fire-adapt or fire-adapt-F?"),
+            };
+            Method::Fire(FireParams {
+                adaptive_dt_max: Some(AdaptiveDtMax {
+                    fraction,
+                    ..AdaptiveDtMax::default()
+                }),
+                ..fire
+            })
+        }
         "fire-nocap" => Method::Fire(FireParams {
             max_displacement: None,
             ..fire
@@ -125,7 +143,7 @@ fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method>
                 })
             } else {
                 anyhow::bail!(
-                    "unknown method {name:?}: use fire, fire-dtmax6, fire-ndelay5, fire-nocap, lbfgs-M or cg[-STEP]"
+                    "unknown method {name:?}: use fire, fire-dtmax6, fire-ndelay5, fire-adapt[-F], fire-nocap, lbfgs-M or cg[-STEP]"
                 )
             }
         }

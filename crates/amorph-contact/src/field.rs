@@ -431,6 +431,64 @@ impl ForceField {
         self.compute(pos, forces)
     }
 
+    /// An upper bound on the largest eigenvalue of the Hessian of E at `pos` (unit
+    /// masses), by block Gershgorin: the Hessian block of a contact c is
+    /// K_c = k_c n nᵀ − (F_c/ℓ_c)(1 − n nᵀ), with k_c = dF/dδ = (3/2) k_n √(R_eff δ), so
+    /// ‖K_c‖ ≤ k_c + F_c/ℓ_c, and a disk's row (its diagonal block plus the blocks that
+    /// couple it to its partners) is bounded by Σ_pairs 2(k_c + F_c/ℓ_c) + Σ_wall,
+    /// central (k_c + F_c/|x_i|). The bound is the largest row: λ_max ≤ max_i of that.
+    /// Every eigenvalue of the Hessian lies below it, so a symplectic step dt < 2/√bound
+    /// is stable for the linearised dynamics. For FIRE's adaptive `dt_max`; costs about
+    /// one force evaluation, and does not depend on the thread count (a max).
+    pub fn curvature_bound(&mut self, pos: &[DVec2]) -> f64 {
+        self.list.ensure(pos, &self.radius, self.r_in, self.r_out);
+        let kn = self.params.kn;
+        let radius = &self.radius[..];
+        let list = &self.list;
+        let mut row: Vec<f64> = (0..pos.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| {
+                let (xi, ri) = (pos[i], radius[i]);
+                let mut s = 0.0;
+                for &j in list.neighbours(i) {
+                    let rj = radius[j as usize];
+                    let sum = ri + rj;
+                    let l = (xi - pos[j as usize]).length();
+                    let delta = sum - l;
+                    if delta > 0.0 {
+                        let root = (ri * rj / sum * delta).sqrt();
+                        s += 2.0 * kn * root * (1.5 + delta / l.max(f64::MIN_POSITIVE));
+                    }
+                }
+                s
+            })
+            .collect();
+        for &i in &list.inner {
+            let i = i as usize;
+            let (xi, ri) = (pos[i], radius[i]);
+            let sum = ri + self.r_in;
+            let l = xi.length();
+            let delta = sum - l;
+            if delta > 0.0 {
+                let root = (ri * self.r_in / sum * delta).sqrt();
+                row[i] += kn * root * (1.5 + delta / l.max(f64::MIN_POSITIVE));
+            }
+        }
+        let wkn = self.params.wall_kn();
+        for &i in &list.wall {
+            let i = i as usize;
+            let (xi, ri) = (pos[i], radius[i]);
+            let l = xi.length();
+            let delta = l + ri - self.r_out;
+            if delta > 0.0 {
+                let root = (self.params.wall_reff(ri, self.r_out) * delta).sqrt();
+                row[i] += wkn * root * (1.5 + delta / l.max(f64::MIN_POSITIVE));
+            }
+        }
+        row.into_iter().fold(0.0, f64::max)
+    }
+
     /// Number of contacts of each mobile disk (disks, wall and central disk count),
     /// at `pos`. Not a hot path.
     pub fn contact_counts(&mut self, pos: &[DVec2]) -> Vec<u32> {

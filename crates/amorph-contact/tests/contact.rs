@@ -450,3 +450,70 @@ fn the_wall_derivative_is_that_of_the_energy() {
         );
     }
 }
+
+/// The curvature bound lies above the largest eigenvalue of the Hessian (central finite
+/// differences of the forces, largest eigenvalue by power iteration), for pairs, wall
+/// and central-disk contacts in both wall conventions and a stiffer wall, and is not
+/// looser than the factor 4 a Gershgorin bound of a disordered packing can cost.
+#[test]
+fn the_curvature_bound_lies_above_the_hessian_spectrum() {
+    for (seed, wall_reff, wall_kn_factor) in [
+        (1, WallReff::Flat, 1.0),
+        (2, WallReff::Lammps, 1.0),
+        (3, WallReff::Flat, 5.0),
+    ] {
+        let cfg = random_config(40, seed, 3.6);
+        let p = ContactParams {
+            wall_reff,
+            wall_kn_factor,
+            ..ContactParams::default()
+        };
+        let mut ff = ForceField::new(&cfg, p).unwrap();
+        let bound = ff.curvature_bound(&cfg.pos);
+        let n = 2 * cfg.n();
+        let h = 1e-7;
+        // column k of the Hessian: −(F(x + h e_k) − F(x − h e_k))/(2h)
+        let mut hess = vec![vec![0.0; n]; n];
+        for k in 0..n {
+            let mut col = vec![0.0; n];
+            for (sign, scale) in [(1.0, -0.5 / h), (-1.0, 0.5 / h)] {
+                let mut c = cfg.clone();
+                let x: &mut [f64] = bytemuck::cast_slice_mut(&mut c.pos);
+                x[k] += sign * h;
+                let (_, f) = energy_and_forces(&c, p);
+                let f: &[f64] = bytemuck::cast_slice(&f);
+                for (a, b) in col.iter_mut().zip(f) {
+                    *a += scale * b;
+                }
+            }
+            for (row, v) in hess.iter_mut().zip(col) {
+                row[k] = v;
+            }
+        }
+        // power iteration on H + shift (the shift keeps the largest eigenvalue the
+        // dominant one against the small negative ones of the tangential terms)
+        let shift = 0.1 * bound;
+        let mut v: Vec<f64> = (0..n).map(|i| 1.0 + (i % 7) as f64).collect();
+        let mut lam = 0.0;
+        for _ in 0..3000 {
+            let w: Vec<f64> = hess
+                .iter()
+                .zip(&v)
+                .map(|(row, vi)| row.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>() + shift * vi)
+                .collect();
+            let norm = w.iter().map(|a| a * a).sum::<f64>().sqrt();
+            lam = norm;
+            v = w.into_iter().map(|a| a / norm).collect();
+        }
+        let lam_max = lam - shift;
+        assert!(lam_max > 0.0, "seed {seed}: no positive curvature found");
+        assert!(
+            bound >= lam_max * (1.0 - 1e-4),
+            "seed {seed}: bound {bound:.6e} below the largest eigenvalue {lam_max:.6e}"
+        );
+        assert!(
+            bound <= 4.0 * lam_max,
+            "seed {seed}: bound {bound:.6e} more than 4× the largest eigenvalue {lam_max:.6e}"
+        );
+    }
+}

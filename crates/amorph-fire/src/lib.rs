@@ -44,6 +44,11 @@
 //!   where each block's total move in this step (including the correction) is capped at
 //!   `max_displacement` by scaling that block's move and velocity.
 //!
+//! With [`FireParams::adaptive_dt_max`], `dt_max` itself follows the problem's curvature
+//! bound ([`Objective::curvature_bound`]): every few steps it is set to a fraction of the
+//! stable step 2/√λ (never below the fixed `dt_max`), so that a soft problem takes longer
+//! steps than the stiffest one the fixed `dt_max` was chosen for.
+//!
 //! Convergence: `F_max < f_tol`, where `F_max` is the largest Euclidean norm of a block of
 //! [`Objective::block`] force components (for disks: the largest force on any disk).
 //!
@@ -115,6 +120,42 @@ pub trait Objective {
     /// Called after every position update and before the next `evaluate`, with the new x
     /// (the caller rebuilds neighbour lists here when needed). Default: nothing.
     fn moved(&mut self, _x: &[f64]) {}
+    /// An upper bound λ on the largest eigenvalue of the Hessian of E at `x` (the
+    /// stiffest curvature; unit masses), for [`FireParams::adaptive_dt_max`]: the stable
+    /// step of FIRE's integrator is then at least 2/√λ. Called right after an
+    /// [`evaluate`](Self::evaluate) at the same `x`. Default: `None` (no bound known; the
+    /// adaptive step is not used).
+    fn curvature_bound(&mut self, _x: &[f64]) -> Option<f64> {
+        None
+    }
+}
+
+/// FIRE's upper time step from the problem's curvature (issue 8: near jamming the
+/// contacts are soft and the fixed `dt_max`, set for the stiff contacts of a random
+/// start, is several times below the stable step). Every `every` steps the objective's
+/// [`Objective::curvature_bound`] λ sets `dt_max ← clamp(fraction · 2/√λ, dt_max,
+/// ceiling)`, and `dt` is lowered to it when above. It only ever raises FIRE's
+/// `dt_max`: a stiff start keeps the fixed one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveDtMax {
+    /// Fraction of the stable step 2/√λ, in (0, 1].
+    pub fraction: f64,
+    /// The largest `dt_max` it may set (≥ `FireParams::dt_max`).
+    pub ceiling: f64,
+    /// Steps between evaluations of the bound (≥ 1; one costs about a force evaluation).
+    pub every: u64,
+}
+
+impl Default for AdaptiveDtMax {
+    /// fraction 0.5, ceiling 3·10⁻², every 100 steps.
+    fn default() -> Self {
+        AdaptiveDtMax {
+            fraction: 0.5,
+            ceiling: 3e-2,
+            every: 100,
+        }
+    }
 }
 
 /// Parameters of FIRE 2.0. Defaults follow Guénolé et al. (2020), Table 1, with the MD
@@ -164,6 +205,11 @@ pub struct FireParams {
     /// Step budget (position updates). Reaching it unconverged is
     /// [`FireError::NotConverged`]. Default `1_000_000`.
     pub max_steps: u64,
+    /// An upper time step that follows the problem's curvature ([`AdaptiveDtMax`]);
+    /// `None` (the default): the fixed `dt_max`. Not written when `None`, so parameter
+    /// files of runs without it are unchanged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptive_dt_max: Option<AdaptiveDtMax>,
 }
 
 impl Default for FireParams {
@@ -183,6 +229,7 @@ impl Default for FireParams {
             max_displacement: Some(0.045),
             f_tol: 1e-6,
             max_steps: 1_000_000,
+            adaptive_dt_max: None,
         }
     }
 }
@@ -226,6 +273,17 @@ impl FireParams {
         if let Some(c) = self.max_displacement {
             if c.is_nan() || c <= 0.0 {
                 return bad("max_displacement", "must be > 0 (use None for no cap)");
+            }
+        }
+        if let Some(a) = self.adaptive_dt_max {
+            if !(a.fraction > 0.0 && a.fraction <= 1.0) {
+                return bad("adaptive_dt_max.fraction", "must be in (0, 1]");
+            }
+            if !(a.ceiling.is_finite() && a.ceiling >= self.dt_max) {
+                return bad("adaptive_dt_max.ceiling", "must be finite and ≥ dt_max");
+            }
+            if a.every == 0 {
+                return bad("adaptive_dt_max.every", "must be ≥ 1");
             }
         }
         Ok(())
@@ -407,6 +465,7 @@ where
     let cap = params.max_displacement.unwrap_or(f64::INFINITY);
 
     let mut dt = params.dt_start;
+    let mut dt_max = params.dt_max;
     let mut alpha = params.alpha_start;
     let mut n_pos: u32 = 0;
     let mut n_neg: u32 = 0;
@@ -474,13 +533,26 @@ where
             });
         }
 
+        if let Some(a) = params.adaptive_dt_max {
+            if steps % a.every == 0 {
+                if let Some(lam) = obj.curvature_bound(x).filter(|l| !l.is_nan()) {
+                    let stable = if lam > 0.0 {
+                        2.0 / lam.sqrt()
+                    } else {
+                        f64::INFINITY
+                    };
+                    dt_max = (a.fraction * stable).clamp(params.dt_max, a.ceiling);
+                    dt = dt.min(dt_max);
+                }
+            }
+        }
         // FIRE 2.0 control (Guénolé et al. 2020, Algorithm 2). `i` is the 1-based step.
         let i = steps + 1;
         let (keep_v, c_corr) = if s.p > 0.0 {
             n_pos += 1;
             n_neg = 0;
             if n_pos > params.n_delay {
-                dt = (dt * params.f_inc).min(params.dt_max);
+                dt = (dt * params.f_inc).min(dt_max);
                 alpha *= params.f_alpha;
             }
             (1.0, 0.0)

@@ -13,7 +13,7 @@
 use std::ops::ControlFlow;
 
 use amorph_fire::{
-    FireError, FireParams, FireReport, Objective, StepInfo, minimize, minimize_with,
+    AdaptiveDtMax, FireError, FireParams, FireReport, Objective, StepInfo, minimize, minimize_with,
 };
 use proptest::prelude::*;
 
@@ -390,6 +390,37 @@ fn invalid_parameters_and_lengths_are_rejected() {
             },
             "f_tol",
         ),
+        (
+            FireParams {
+                adaptive_dt_max: Some(AdaptiveDtMax {
+                    fraction: 1.5,
+                    ..AdaptiveDtMax::default()
+                }),
+                ..bowl_params()
+            },
+            "adaptive_dt_max.fraction",
+        ),
+        (
+            FireParams {
+                adaptive_dt_max: Some(AdaptiveDtMax {
+                    ceiling: 1e-3,
+                    ..AdaptiveDtMax::default()
+                }),
+                ..bowl_params()
+            },
+            "adaptive_dt_max.ceiling",
+        ),
+        (
+            FireParams {
+                adaptive_dt_max: Some(AdaptiveDtMax {
+                    every: 0,
+                    ceiling: 1.0,
+                    ..AdaptiveDtMax::default()
+                }),
+                ..bowl_params()
+            },
+            "adaptive_dt_max.every",
+        ),
     ] {
         match minimize(&mut Bowl::anisotropic(4, 2), &mut x, &p) {
             Err(FireError::InvalidParams { name: n, .. }) => assert_eq!(n, name),
@@ -657,4 +688,104 @@ fn bitwise_identical_for_any_thread_count() {
         assert_eq!(rep.dt_final.to_bits(), rep2.dt_final.to_bits());
         assert_eq!(rep, rep2);
     }
+}
+
+// ---------------------------------------------------------------- adaptive dt_max
+
+/// A bowl that knows its curvature: the largest stiffness, or (`loose`) 3× it, as a
+/// Gershgorin bound of a packing is.
+struct KnownBowl {
+    bowl: Bowl,
+    loose: f64,
+}
+
+impl Objective for KnownBowl {
+    fn block(&self) -> usize {
+        self.bowl.block()
+    }
+    fn evaluate(&mut self, x: &[f64], f: &mut [f64]) -> f64 {
+        self.bowl.evaluate(x, f)
+    }
+    fn curvature_bound(&mut self, _x: &[f64]) -> Option<f64> {
+        Some(self.loose * self.bowl.k.iter().fold(0.0, |m: f64, &k| m.max(k)))
+    }
+}
+
+/// With the curvature bound, FIRE's step follows the stable step 2/√k_max instead of a
+/// fixed dt_max set 20× below it: it reaches the same minimum in several times fewer
+/// steps (about 450–520 against 1931), never takes a step above fraction · 2/√λ, and
+/// without a bound (the default objective) it is the fixed-dt_max run bit for bit.
+/// (Measured while writing it: at 0.7–0.9 of a tight bound FIRE restarts about 110
+/// times and takes more steps than the fixed dt_max; hence the default fraction 0.5.)
+#[test]
+fn the_adaptive_dt_max_follows_the_curvature_and_keeps_the_minimum() {
+    let k_max = 1000.0;
+    let stable = 2.0 / f64::sqrt(k_max);
+    let fixed = FireParams {
+        dt_start: 1e-3,
+        dt_max: stable / 20.0,
+        ..bowl_params()
+    };
+    let adaptive = |fraction| FireParams {
+        adaptive_dt_max: Some(AdaptiveDtMax {
+            fraction,
+            ceiling: 1.0,
+            every: 10,
+        }),
+        ..fixed.clone()
+    };
+    let start = vec![0.0; 40];
+    let run = |obj: &mut dyn Objective, p: &FireParams| {
+        let mut x = start.clone();
+        let mut dts = Vec::new();
+        let r = minimize_with(obj, &mut x, p, |s: &StepInfo| {
+            dts.push(s.dt);
+            ControlFlow::Continue(())
+        })
+        .unwrap();
+        (x, r, dts)
+    };
+    let bowl = || Bowl::anisotropic(40, 2);
+    let (x0, r0, _) = run(&mut bowl(), &fixed);
+    // no bound: the adaptive parameter changes nothing
+    let (x1, r1, _) = run(&mut bowl(), &adaptive(0.9));
+    assert_eq!((x0.clone(), r0.clone()), (x1, r1));
+    for (loose, fraction) in [(1.0, 0.5), (1.0, 0.3), (3.0, 1.0), (3.0, 0.5)] {
+        let mut obj = KnownBowl {
+            bowl: bowl(),
+            loose,
+        };
+        let (x, r, dts) = run(&mut obj, &adaptive(fraction));
+        let cap = fraction * 2.0 / f64::sqrt(loose * k_max);
+        assert!(
+            dts.iter().all(|&dt| dt <= cap * (1.0 + 1e-12)),
+            "a step above {cap}: {:?}",
+            dts.iter().fold(0.0, |m: f64, &d| m.max(d))
+        );
+        assert!(
+            r.steps * 3 < r0.steps,
+            "bound ×{loose}, fraction {fraction}: {} steps against {} with the fixed dt_max",
+            r.steps,
+            r0.steps
+        );
+        for (a, b) in x.iter().zip(&obj.bowl.c) {
+            assert!((a - b).abs() < 1e-6 / 1.0, "{a} against the minimum {b}");
+        }
+    }
+}
+
+/// A run without the adaptive step writes no trace of it into its parameters, so the
+/// parameter files (and the identities) of earlier runs are unchanged.
+#[test]
+fn parameters_without_the_adaptive_step_serialise_as_before() {
+    let json = serde_json::to_string(&FireParams::default()).unwrap();
+    assert!(!json.contains("adaptive"), "{json}");
+    let back: FireParams = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, FireParams::default());
+    let with = FireParams {
+        adaptive_dt_max: Some(AdaptiveDtMax::default()),
+        ..FireParams::default()
+    };
+    let back: FireParams = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
+    assert_eq!(back, with);
 }

@@ -103,6 +103,13 @@ impl Objective for EnthalpyObjective<'_> {
         fl[1] = 0.0;
         t.energy + self.p_h * PI * (l * l - self.r_in * self.r_in)
     }
+    /// The disks' bound in the reduced coordinates (their Hessian is (L/L₀)² that of
+    /// the positions). The wall's coordinate u is not in it: its stiffness is of the
+    /// order of a disk's (module docs), and an uphill step of FIRE catches the rest.
+    fn curvature_bound(&mut self, y: &[f64]) -> Option<f64> {
+        let lam = (self.r_out0 + y[2 * self.n()]) / self.r_out0;
+        Some(lam * lam * self.ff.curvature_bound(&self.x))
+    }
 }
 
 /// The enthalpy H = E + p π (r_out² − r_in²) of `cfg` and its derivative dH/dr_out with

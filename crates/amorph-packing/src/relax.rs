@@ -69,6 +69,9 @@ impl Objective for DiskObjective<'_> {
         self.last = self.ff.compute_flat(x, forces);
         self.last.energy
     }
+    fn curvature_bound(&mut self, x: &[f64]) -> Option<f64> {
+        Some(self.ff.curvature_bound(bytemuck::cast_slice(x)))
+    }
 }
 
 /// Relax `cfg` in place with FIRE until F_max < `fire.f_tol`.

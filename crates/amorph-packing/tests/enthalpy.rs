@@ -247,3 +247,52 @@ fn the_method_reads_back_and_bad_parameters_are_refused() {
         assert!(m.contains("pressure"), "{m}");
     }
 }
+
+/// FIRE's dt_max from the contacts' stiffness (`FireParams::adaptive_dt_max`) in the
+/// whole preparation: the enthalpy route still lands on the target at P = 0.41, in the
+/// same ensemble (E/N and Φ within what packings at one pressure differ by), bitwise the
+/// same for 1 and 2 threads, and with fewer force evaluations summed over seeds (at
+/// N = 1000, seeds 1–5 took 14.5–23.6k evaluations against 21.0–37.4k without it; the
+/// sum over three seeds is the test, single seeds can lose).
+#[test]
+fn the_adaptive_time_step_prepares_the_same_ensemble_with_fewer_evaluations() {
+    let adaptive = |mut p: PackParams| {
+        p.fire.adaptive_dt_max = Some(amorph_fire::AdaptiveDtMax {
+            fraction: 0.9,
+            ..amorph_fire::AdaptiveDtMax::default()
+        });
+        p
+    };
+    let (mut fixed_evals, mut adaptive_evals) = (0, 0);
+    for seed in [1, 4, 5] {
+        let f = pack_ok(&params(1000, seed, 0.41, PressureSearch::Enthalpy));
+        let a = pack_ok(&adaptive(params(
+            1000,
+            seed,
+            0.41,
+            PressureSearch::Enthalpy,
+        )));
+        check(&a, 0.41, 0.01);
+        let (ef, ea) = (f.observables.energy_per_disk, a.observables.energy_per_disk);
+        assert!((ea - ef).abs() <= 0.1 * ef, "seed {seed}: E/N {ea} vs {ef}");
+        assert!((a.config.phi() - f.config.phi()).abs() < 2e-3);
+        fixed_evals += evaluations(&f);
+        adaptive_evals += evaluations(&a);
+    }
+    assert!(
+        adaptive_evals * 4 < fixed_evals * 3,
+        "{adaptive_evals} evaluations with the adaptive step against {fixed_evals}"
+    );
+    let mut p = adaptive(params(7000, 5, 30.0, PressureSearch::Enthalpy));
+    p.fire.f_tol = 1e-3;
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| pack_ok(&p))
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(bits(&a.config), bits(&b.config));
+    assert_eq!(a.search, b.search);
+}

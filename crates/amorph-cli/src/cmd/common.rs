@@ -124,8 +124,9 @@ pub fn contact_params(meta: Option<&Metadata>, wall: Option<WallReffArg>) -> Con
     c
 }
 
-/// Minimiser parameters: defaults with `f_tol` and, if given, `max_steps`.
-pub fn fire_params(f_tol: f64, max_steps: Option<u64>) -> FireParams {
+/// Minimiser parameters: defaults with `f_tol` and, if given, `max_steps` and the
+/// fraction of the stable step of `--adaptive-dt-max`.
+pub fn fire_params(f_tol: f64, max_steps: Option<u64>, adaptive: Option<f64>) -> FireParams {
     let mut f = FireParams {
         f_tol,
         ..FireParams::default()
@@ -133,6 +134,10 @@ pub fn fire_params(f_tol: f64, max_steps: Option<u64>) -> FireParams {
     if let Some(m) = max_steps {
         f.max_steps = m;
     }
+    f.adaptive_dt_max = adaptive.map(|fraction| amorph_fire::AdaptiveDtMax {
+        fraction,
+        ..amorph_fire::AdaptiveDtMax::default()
+    });
     f
 }
 
