@@ -643,3 +643,49 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
     }
     assert_eq!(extended.rows[2].inflation, 0.15);
 }
+
+/// The cycle's own FIRE parameters (`CycleParams::fire`, here the adaptive dt_max): a run
+/// that differs from the reference only in them resumes from the reference's prepared
+/// packing (the preparation is the same), relaxes its cycle with them, and leaves no
+/// trace of the field in a run without it.
+#[test]
+fn the_cycle_fire_parameters_share_the_prepared_packing() {
+    let r = reference();
+    let mut p = reference_params();
+    p.inflations = vec![0.25];
+    p.fire = Some(amorph_fire::FireParams {
+        adaptive_dt_max: Some(amorph_fire::AdaptiveDtMax {
+            fraction: 0.9,
+            ..amorph_fire::AdaptiveDtMax::default()
+        }),
+        ..p.pack.fire.clone()
+    });
+    let dir = fresh_dir("cycle-fire");
+    std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
+    std::fs::copy(
+        r.dir.join("checkpoints/prepared.cbor"),
+        dir.join("checkpoints/prepared.cbor"),
+    )
+    .unwrap();
+    let res = run_cycle(&p, &dir, true, &mut go).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        res.prepared, r.results.prepared,
+        "the same prepared packing"
+    );
+    assert_eq!(res.params.fire, p.fire);
+    let row = &res.rows[0];
+    let reference_row = r.results.rows.iter().find(|x| x.inflation == 0.25).unwrap();
+    assert!(row.e_1.is_finite());
+    assert_ne!(
+        row.e_1.to_bits(),
+        reference_row.e_1.to_bits(),
+        "the cycle ran with the other minimiser parameters"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&read(&r.dir.join("results.json"))).unwrap();
+    assert!(json["params"]["pack"].get("fire").is_some());
+    assert!(
+        json["params"].get("fire").is_none(),
+        "no cycle FIRE block in a run without one"
+    );
+}

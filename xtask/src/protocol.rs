@@ -17,6 +17,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use amorph_cycle::{CycleParams, CycleResults, run_cycle};
+use amorph_fire::{AdaptiveDtMax, FireParams};
 use amorph_packing::{
     Anneal, DemParams, DemRelax, Dynamics, Handoff, PackParams, PressureSearch, Route, Target,
 };
@@ -109,6 +110,9 @@ struct Group {
     what: String,
     dynamics: Dynamics,
     substeps: usize,
+    /// FIRE's dt_max from the contacts' stiffness in the cycle's relaxations (the
+    /// preparation, shared by the groups, keeps the fixed one).
+    adaptive_fire: bool,
 }
 
 fn dem(dt: f64, gamma_n: f64, gamma_viscous: f64, handoff: Handoff) -> Dynamics {
@@ -138,18 +142,28 @@ fn groups() -> Vec<Group> {
             what: "FIRE, instantaneous radius change".into(),
             dynamics: Dynamics::Fire,
             substeps: 1,
+            adaptive_fire: false,
         },
         Group {
             name: "fire-qs10",
             what: "FIRE, 10 relaxed sub-steps".into(),
             dynamics: Dynamics::Fire,
             substeps: 10,
+            adaptive_fire: false,
         },
         Group {
             name: "fire-qs100",
             what: "FIRE, 100 relaxed sub-steps".into(),
             dynamics: Dynamics::Fire,
             substeps: 100,
+            adaptive_fire: false,
+        },
+        Group {
+            name: "fire-adapt",
+            what: "FIRE with dt_max from the contacts' stiffness (0.9 of the Gershgorin stable step), instantaneous radius change".into(),
+            dynamics: Dynamics::Fire,
+            substeps: 1,
+            adaptive_fire: true,
         },
     ];
     for (name, gn, dt) in [
@@ -165,6 +179,7 @@ fn groups() -> Vec<Group> {
             ),
             dynamics: dem(dt, gn, 0.0, timed),
             substeps: 1,
+            adaptive_fire: false,
         });
     }
     for (name, gv) in [("visc-0.1", 0.1), ("visc-1", 1.0), ("visc-10", 10.0)] {
@@ -175,6 +190,7 @@ fn groups() -> Vec<Group> {
             ),
             dynamics: dem(5e-4, 0.0, gv, quiet),
             substeps: 1,
+            adaptive_fire: false,
         });
     }
     // the same viscous damping at half the time step: does ΔE depend on dt?
@@ -184,6 +200,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(2.5e-4, 0.0, 1.0, quiet),
         substeps: 1,
+        adaptive_fire: false,
     });
     // the same viscous damping with a 100× later hand-off: does FIRE's part matter?
     g.push(Group {
@@ -202,6 +219,7 @@ fn groups() -> Vec<Group> {
             },
         ),
         substeps: 1,
+        adaptive_fire: false,
     });
     g.push(Group {
         name: "research",
@@ -209,6 +227,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(1e-4, 500.0, 0.9, quiet),
         substeps: 1,
+        adaptive_fire: false,
     });
     // the same at 5× the time step (dem-gn500's): does the research group's ΔE depend on dt?
     g.push(Group {
@@ -217,6 +236,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(5e-4, 500.0, 0.9, quiet),
         substeps: 1,
+        adaptive_fire: false,
     });
     g
 }
@@ -302,7 +322,11 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             .filter(|g| {
                 !matches!(
                     g.name,
-                    "fire-qs100" | "visc-1-late" | "visc-1-dt2.5e-4" | "research-dt5e-4"
+                    "fire-qs100"
+                        | "fire-adapt"
+                        | "visc-1-late"
+                        | "visc-1-dt2.5e-4"
+                        | "research-dt5e-4"
                 )
             })
             .collect(),
@@ -341,6 +365,13 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 inflations: args.inflations.clone(),
                 substeps: g.substeps,
                 dynamics: g.dynamics,
+                fire: g.adaptive_fire.then(|| FireParams {
+                    adaptive_dt_max: Some(AdaptiveDtMax {
+                        fraction: 0.9,
+                        ..AdaptiveDtMax::default()
+                    }),
+                    ..pack.fire.clone()
+                }),
                 ..CycleParams::default()
             };
             let dir = base.join(g.name).join(format!("seed-{seed}"));

@@ -206,6 +206,7 @@ impl Deck {
             }),
             inertial: None,
             cycles: 1,
+            fire: None,
         }
     }
 }

@@ -9,7 +9,7 @@ use amorph_continuum::FitOptions;
 use amorph_dynamics::DemSnapshot;
 use amorph_dynamics::{InertialParams, damped_md};
 use amorph_packing::{
-    Dynamics, PackParams, Packing, Progress, RelaxReport, SnapshotStore, pack,
+    Dynamics, FireParams, PackParams, Packing, Progress, RelaxReport, SnapshotStore, pack,
     relax_dynamics_resumable,
 };
 use serde::{Deserialize, Serialize};
@@ -45,6 +45,19 @@ pub struct CycleParams {
     /// [`CycleResults::per_cycle`].
     #[serde(skip_serializing_if = "is_one")]
     pub cycles: usize,
+    /// FIRE's parameters for the cycle's relaxations, when they differ from the
+    /// preparation's (`pack.fire`, the default): e.g. the adaptive dt_max on a packing
+    /// prepared without it, so that runs that differ only in the cycle's minimiser share
+    /// their prepared packing. Not written when unset, so earlier runs keep their identity.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fire: Option<FireParams>,
+}
+
+impl CycleParams {
+    /// The FIRE parameters of the cycle's relaxations: `fire`, else `pack.fire`.
+    pub fn cycle_fire(&self) -> &FireParams {
+        self.fire.as_ref().unwrap_or(&self.pack.fire)
+    }
 }
 
 fn is_one(n: &usize) -> bool {
@@ -65,6 +78,7 @@ impl Default for CycleParams {
             dynamics: Dynamics::Fire,
             inertial: None,
             cycles: 1,
+            fire: None,
         }
     }
 }
@@ -471,7 +485,7 @@ impl Ctx<'_, '_> {
             let (rep, t) = relax_dynamics_resumable(
                 cfg,
                 self.params.pack.contact,
-                &self.params.pack.fire,
+                self.params.cycle_fire(),
                 &self.params.dynamics,
                 &name,
                 store.as_mut().map(|s| s as &mut dyn SnapshotStore),
