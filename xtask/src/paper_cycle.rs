@@ -32,6 +32,28 @@ pub struct PaperArgs {
     /// Start afresh instead of resuming an existing run directory.
     #[arg(long)]
     fresh: bool,
+    /// The fastest measured path: preparation by the enthalpy route, and FIRE with its
+    /// dt_max from the contacts' stiffness (0.9 of the Gershgorin stable step) in the
+    /// preparation and the cycle: about half the force evaluations, the same ΔE within
+    /// the errors over seeds (docs/results.md, group fire-adapt), other minima. Its own
+    /// run directory (`…-fast`).
+    #[arg(long)]
+    fast: bool,
+}
+
+impl PaperArgs {
+    /// `params` with `--fast` applied, and the run directory's suffix.
+    fn apply_fast(&self, params: &mut CycleParams) -> &'static str {
+        if !self.fast {
+            return "";
+        }
+        params.pack.pressure_search = amorph_packing::PressureSearch::Enthalpy;
+        params.pack.fire.adaptive_dt_max = Some(amorph_fire::AdaptiveDtMax {
+            fraction: 0.9,
+            ..amorph_fire::AdaptiveDtMax::default()
+        });
+        "-fast"
+    }
 }
 
 fn out_dir() -> PathBuf {
@@ -185,7 +207,8 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
     };
     // as its recorded runs were prepared (and their checkpoints resume)
     params.pack.pressure_search = amorph_packing::PressureSearch::Bracket;
-    let dir = out_dir().join(format!("cycle-n{n}-seed{}", args.seed));
+    let fast = args.apply_fast(&mut params);
+    let dir = out_dir().join(format!("cycle-n{n}-seed{}{fast}", args.seed));
     eprintln!(
         "xtask cycle: N = {n}, P = 0.41, ε = 5, 10, 15, 25 % → {}",
         dir.display()
@@ -205,6 +228,8 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
         res.prepared.r_out,
         res.prepared.phi,
         match &res.params.dynamics {
+            amorph_packing::Dynamics::Fire if res.params.cycle_fire().adaptive_dt_max.is_some() =>
+                "FIRE with dt_max from the contacts' stiffness (--fast)".to_string(),
             amorph_packing::Dynamics::Fire => "FIRE".to_string(),
             amorph_packing::Dynamics::Lbfgs(l) =>
                 format!("L-BFGS (memory {}), FIRE if it stalls", l.memory),
@@ -348,7 +373,8 @@ pub fn elastic(args: &PaperArgs) -> anyhow::Result<()> {
     // as its recorded runs were prepared (and their checkpoints resume)
     params.pack.pressure_search = amorph_packing::PressureSearch::Bracket;
     params.inflations = vec![0.25];
-    let dir = out_dir().join(format!("elastic-n{n}-seed{}", args.seed));
+    let fast = args.apply_fast(&mut params);
+    let dir = out_dir().join(format!("elastic-n{n}-seed{}{fast}", args.seed));
     eprintln!(
         "xtask elastic: N = {n}, P = 30, ε = 25 % → {}",
         dir.display()
