@@ -1,7 +1,7 @@
 //! Random placement and the search for a target pressure.
 
 use amorph_contact::{Annulus, Config, ContactParams, ForceField, Observables, observe};
-use amorph_fire::FireParams;
+use amorph_fire::{FireError, FireParams};
 use glam::DVec2;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -38,8 +38,10 @@ pub enum Route {
     /// Athermal quasi-static compression, as the research line's LAMMPS inputs prepare:
     /// random placement at the dilute packing fraction `phi_dilute`, then the wall moves
     /// inward by `step` at a time (the disks are not remapped: the wall pushes them), with
-    /// a full relaxation by the preparation's dynamics after each step. The compression
-    /// stops at the target's wall radius, or, for a pressure target, at the first step
+    /// a full relaxation by the preparation's dynamics after each step (with FIRE, an
+    /// intermediate step that uses up the step budget, as at the onset of jamming, is
+    /// kept unconverged: the next step moves every disk again, and the end state is
+    /// relaxed to f_tol). The compression stops at the target's wall radius, or, for a pressure target, at the first step
     /// whose relaxed pressure exceeds the target; the pressure search then brings P to
     /// the target by affine rescaling from there.
     Compress {
@@ -616,15 +618,41 @@ fn compress(
         k += 1;
         cfg.r_out = next;
         let r_in = cfg.r_in;
-        let pressure = relax_at(
+        let t0 = std::time::Instant::now();
+        let before = relaxations.len();
+        let pressure = match relax_at(
             cfg,
             params,
             r_in,
             &format!("compress {k}"),
             relaxations,
             progress,
-        )?
-        .pressure;
+        ) {
+            Ok(o) => o.pressure,
+            // At the step where the packing jams FIRE slows down without bound (docs/results.md:
+            // 10⁶ steps left F_max at 4·10⁻⁵–1.6·10⁻³ on four seeds of six at N = 10,000).
+            // An intermediate step need not be a minimum: the next one moves the wall and
+            // every disk again, and the state the compression ends in is relaxed to f_tol
+            // by the pressure search. So a step that used up FIRE's budget is kept as it
+            // is (its report says `converged: false`; its list builds are not counted)
+            // and the compression goes on. Not the last step towards a fixed radius:
+            // that one is the prepared state.
+            Err(PackingError::Relax {
+                error: FireError::NotConverged { report, .. },
+                ..
+            }) if matches!(params.dynamics, Dynamics::Fire) && next > end => {
+                debug_assert_eq!(relaxations.len(), before);
+                relaxations.push(RelaxReport {
+                    fire: Some(*report),
+                    dem: None,
+                    lbfgs: None,
+                    list_builds: 0,
+                    seconds: t0.elapsed().as_secs_f64(),
+                });
+                virial_pressure(cfg, params.contact)?
+            }
+            Err(e) => return Err(e),
+        };
         steps.push(PressureStep {
             r_out: cfg.r_out,
             phi: cfg.phi(),

@@ -203,3 +203,73 @@ fn bad_routes_and_annealing_are_refused_with_reasons() {
     });
     assert!(msg(p).contains("annealing inflation"));
 }
+
+/// A compression step that uses up FIRE's budget (as at the onset of jamming) is kept
+/// unconverged and the compression goes on; the pressure search then relaxes the end
+/// state to f_tol. The budget is chosen from a run without one: below the slowest
+/// compression step, above every relaxation of the search.
+#[test]
+fn an_unconverged_compression_step_does_not_stop_the_preparation() {
+    let mut p = base(300);
+    p.target = Target::Pressure {
+        p: 0.41,
+        rel_tol: 0.01,
+    };
+    p.route = Route::Compress {
+        step: 0.05,
+        phi_dilute: 0.80,
+    };
+    let mut found = false;
+    for seed in 1..=8 {
+        p.seed = seed;
+        let full = pack(&p, &mut |_| {}).unwrap();
+        let k = full.compression.len();
+        let steps = |r: &amorph_packing::RelaxReport| r.fire.as_ref().unwrap().steps;
+        // relaxations: the initial one, one per compression step, then the search's
+        let compress_max = full.relaxations[1..=k].iter().map(steps).max().unwrap();
+        let rest_max = full.relaxations[k + 1..]
+            .iter()
+            .map(steps)
+            .chain([steps(&full.relaxations[0])])
+            .max()
+            .unwrap();
+        // budgets between the two (the unconverged step changes what follows, so the
+        // search's relaxations change too: try a few)
+        for factor in [1.5, 2.0, 3.0, 5.0] {
+            let budget = (rest_max as f64 * factor) as u64;
+            if budget >= compress_max {
+                break;
+            }
+            let mut q = p.clone();
+            q.fire.max_steps = budget;
+            let Ok(pk) = pack(&q, &mut |_| {}) else {
+                continue;
+            };
+            let unconverged = pk.relaxations[1..=pk.compression.len()]
+                .iter()
+                .filter(|r| !r.fire.as_ref().unwrap().converged)
+                .count();
+            assert!(unconverged >= 1, "seed {seed}: every step converged");
+            assert!(
+                pk.relaxations
+                    .last()
+                    .unwrap()
+                    .fire
+                    .as_ref()
+                    .unwrap()
+                    .converged
+            );
+            assert!(pk.observables.f_max < 1e-6);
+            assert!((pk.observables.pressure - 0.41).abs() <= 0.01 * 0.41);
+            found = true;
+            break;
+        }
+        if found {
+            break;
+        }
+    }
+    assert!(
+        found,
+        "no seed of 1–8 prepared with a budget below its slowest compression step"
+    );
+}
