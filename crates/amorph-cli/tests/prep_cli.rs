@@ -274,3 +274,62 @@ fn the_pressure_search_method_is_chosen_by_flag_and_run_file() {
         serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
     assert_eq!(res["params"]["pack"]["pressure_search"], "Enthalpy");
 }
+
+/// `--adaptive-dt-max` as a user gives it: bare (0.9) before the input file without taking
+/// it for its value, `=F` with a fraction; it changes the FIRE trajectory (another
+/// relaxed state, the same pressure within the tolerance); a fraction outside (0, 1) is
+/// refused by name.
+#[test]
+fn the_adaptive_time_step_flag_reaches_fire() {
+    let d = dir("adaptive");
+    let (fixed, adapt) = (d.join("fixed.cbor"), d.join("adapt.cbor"));
+    let pack = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "pack",
+            "--n",
+            "500",
+            "--pressure",
+            "0.41",
+            "--seed",
+            "2",
+            "-q",
+        ];
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["-o", out.to_str().unwrap()]);
+        let o = amorph(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        amorph_io::read_any(out, None).unwrap().config
+    };
+    let a = pack(&fixed, &[]);
+    let b = pack(&adapt, &["--adaptive-dt-max"]);
+    assert_ne!(a.pos, b.pos, "the adaptive step changes the trajectory");
+    let p = |c: &amorph_contact::Config| {
+        amorph_contact::observe(c, amorph_contact::ContactParams::default())
+            .unwrap()
+            .0
+            .pressure
+    };
+    assert!((p(&b) - 0.41).abs() <= 0.01 * 0.41, "P = {}", p(&b));
+    let relaxed = d.join("relaxed.cbor");
+    let o = amorph(&[
+        "relax",
+        "--adaptive-dt-max",
+        adapt.to_str().unwrap(),
+        "-q",
+        "-o",
+        relaxed.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = amorph(&[
+        "relax",
+        adapt.to_str().unwrap(),
+        "--adaptive-dt-max=1.5",
+        "-o",
+        relaxed.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("--adaptive-dt-max") && err.contains("between 0 and 1"),
+        "{err}"
+    );
+}

@@ -62,12 +62,12 @@ pub struct CycleArgs {
     #[arg(long, value_enum)]
     pub wall_reff: Option<WallReffArg>,
     /// FIRE's upper time step from the contacts' stiffness, in the preparation and in the
-    /// cycle's relaxations: every 100 steps dt_max is set to FRACTION (0.9 if the flag
-    /// is given bare) of the stable step 2/√λ of a Gershgorin bound λ on the stiffest
+    /// cycle's relaxations: every 100 steps dt_max is set to FRACTION
+    /// (`--adaptive-dt-max=F`; 0.9 if given bare) of the stable step 2/√λ of a Gershgorin bound λ on the stiffest
     /// curvature (never below the fixed 3·10⁻³, at most 3·10⁻²). Fewer steps near
     /// jamming; another trajectory, so other minima [default: off, or the run file's
     /// `[pack.fire.adaptive_dt_max]`].
-    #[arg(long, value_name = "FRACTION", num_args = 0..=1, default_missing_value = "0.9", allow_negative_numbers = true, value_parser = common::unit_fraction)]
+    #[arg(long, value_name = "FRACTION", num_args = 0..=1, require_equals = true, default_missing_value = "0.9", allow_negative_numbers = true, value_parser = common::unit_fraction)]
     pub adaptive_dt_max: Option<f64>,
     /// After each radius change, run damped MD (a = F − γv) for this long before FIRE
     /// (inertial relaxation; default: FIRE alone).
