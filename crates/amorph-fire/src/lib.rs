@@ -148,7 +148,9 @@ pub struct AdaptiveDtMax {
 }
 
 impl Default for AdaptiveDtMax {
-    /// fraction 0.5, ceiling 3·10⁻², every 100 steps.
+    /// fraction 0.5, ceiling 3·10⁻², every 100 steps. 0.5 suits a tight bound (at 0.7–0.9
+    /// of one FIRE oscillates at the stability edge); the disks' Gershgorin bound is about
+    /// 3× the true curvature, so amorph's CLI and xtasks use 0.9 of it.
     fn default() -> Self {
         AdaptiveDtMax {
             fraction: 0.5,
