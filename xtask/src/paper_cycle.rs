@@ -345,16 +345,17 @@ pub fn cycle(args: &PaperArgs) -> anyhow::Result<()> {
     }
     let out = out_dir();
     std::fs::create_dir_all(&out)?;
-    std::fs::write(out.join("table.md"), &md)?;
-    std::fs::write(out.join("table.csv"), &csv)?;
+    // a --fast run does not overwrite the main job's table
+    std::fs::write(out.join(format!("table{fast}.md")), &md)?;
+    std::fs::write(out.join(format!("table{fast}.csv")), &csv)?;
     let mut panels = Vec::new();
     for row in &res.rows {
         panels.extend(profile_panels(&dir, row)?);
     }
-    plot_panels(&out.join("fig-profiles-p0.41"), &panels, 2)?;
+    plot_panels(&out.join(format!("fig-profiles-p0.41{fast}")), &panels, 2)?;
     println!("{md}");
     println!(
-        "wrote {0}/table.md, table.csv, fig-profiles-p0.41.{{svg,png}}",
+        "wrote {0}/table{fast}.md, table{fast}.csv, fig-profiles-p0.41{fast}.{{svg,png}}",
         out.display()
     );
     Ok(())
@@ -426,14 +427,14 @@ pub fn elastic(args: &PaperArgs) -> anyhow::Result<()> {
     )?;
     let out = out_dir();
     std::fs::create_dir_all(&out)?;
-    std::fs::write(out.join("elastic.md"), &md)?;
+    std::fs::write(out.join(format!("elastic{fast}.md")), &md)?;
     let mut panels = profile_panels(&dir, row)?;
     panels[0].lines.truncate(2);
     let _ = fit;
-    plot_panels(&out.join("fig-elastic-p30"), &panels, 2)?;
+    plot_panels(&out.join(format!("fig-elastic-p30{fast}")), &panels, 2)?;
     println!("{md}");
     println!(
-        "wrote {0}/elastic.md, fig-elastic-p30.{{svg,png}}",
+        "wrote {0}/elastic{fast}.md, fig-elastic-p30{fast}.{{svg,png}}",
         out.display()
     );
     Ok(())
