@@ -80,3 +80,16 @@ fn rebuild_list(bencher: divan::Bencher, n: usize) {
         .counter(divan::counter::ItemsCount::new(cfg.n()))
         .bench_local(|| list.build(&cfg.pos, &cfg.radius, cfg.r_in, cfg.r_out));
 }
+
+/// The curvature bound of FIRE's adaptive dt_max (evaluated once per 100 FIRE steps):
+/// against `compute_forces`, what it adds to a step.
+#[divan::bench(args = [10_000, 80_000])]
+fn curvature_bound(bencher: divan::Bencher, n: usize) {
+    let cfg = packing(n);
+    let mut ff = ForceField::new(&cfg, ContactParams::default()).unwrap();
+    let mut f = vec![DVec2::ZERO; cfg.n()];
+    ff.compute(&cfg.pos, &mut f);
+    bencher
+        .counter(divan::counter::ItemsCount::new(cfg.n()))
+        .bench_local(|| ff.curvature_bound(&cfg.pos));
+}

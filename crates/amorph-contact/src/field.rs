@@ -445,48 +445,52 @@ impl ForceField {
         let kn = self.params.kn;
         let radius = &self.radius[..];
         let list = &self.list;
-        let mut row: Vec<f64> = (0..pos.len())
+        // ‖K_c‖ ≤ k_c + F_c/ℓ_c = k_n √(R_eff δ) (3/2 + δ/ℓ)
+        let norm = |reff: f64, delta: f64, l: f64, k: f64| {
+            k * (reff * delta).sqrt() * (1.5 + delta / l.max(f64::MIN_POSITIVE))
+        };
+        let pairs = |i: usize| {
+            let (xi, ri) = (pos[i], radius[i]);
+            let mut s = 0.0;
+            for &j in list.neighbours(i) {
+                let rj = radius[j as usize];
+                let sum = ri + rj;
+                let l = (xi - pos[j as usize]).length();
+                let delta = sum - l;
+                if delta > 0.0 {
+                    s += 2.0 * norm(ri * rj / sum, delta, l, kn);
+                }
+            }
+            s
+        };
+        // the disks' rows from their pair contacts (a max: any order, the same bits)
+        let bulk = (0..pos.len())
             .into_par_iter()
             .with_min_len(CHUNK)
-            .map(|i| {
-                let (xi, ri) = (pos[i], radius[i]);
-                let mut s = 0.0;
-                for &j in list.neighbours(i) {
-                    let rj = radius[j as usize];
-                    let sum = ri + rj;
-                    let l = (xi - pos[j as usize]).length();
-                    let delta = sum - l;
-                    if delta > 0.0 {
-                        let root = (ri * rj / sum * delta).sqrt();
-                        s += 2.0 * kn * root * (1.5 + delta / l.max(f64::MIN_POSITIVE));
-                    }
-                }
-                s
-            })
-            .collect();
-        for &i in &list.inner {
-            let i = i as usize;
-            let (xi, ri) = (pos[i], radius[i]);
-            let sum = ri + self.r_in;
-            let l = xi.length();
-            let delta = sum - l;
-            if delta > 0.0 {
-                let root = (ri * self.r_in / sum * delta).sqrt();
-                row[i] += kn * root * (1.5 + delta / l.max(f64::MIN_POSITIVE));
-            }
-        }
+            .map(pairs)
+            .reduce(|| 0.0, f64::max);
+        // the few disks that may touch the central disk or the wall: their whole row
+        let (r_in, r_out) = (self.r_in, self.r_out);
         let wkn = self.params.wall_kn();
-        for &i in &list.wall {
+        let mut edge: Vec<u32> = list.inner.iter().chain(&list.wall).copied().collect();
+        edge.sort_unstable();
+        edge.dedup();
+        let rim = edge.iter().fold(0.0f64, |m, &i| {
             let i = i as usize;
             let (xi, ri) = (pos[i], radius[i]);
             let l = xi.length();
-            let delta = l + ri - self.r_out;
-            if delta > 0.0 {
-                let root = (self.params.wall_reff(ri, self.r_out) * delta).sqrt();
-                row[i] += wkn * root * (1.5 + delta / l.max(f64::MIN_POSITIVE));
+            let mut s = pairs(i);
+            let d_in = ri + r_in - l;
+            if d_in > 0.0 {
+                s += norm(ri * r_in / (ri + r_in), d_in, l, kn);
             }
-        }
-        row.into_iter().fold(0.0, f64::max)
+            let d_out = l + ri - r_out;
+            if d_out > 0.0 {
+                s += norm(self.params.wall_reff(ri, r_out), d_out, l, wkn);
+            }
+            m.max(s)
+        });
+        bulk.max(rim)
     }
 
     /// Number of contacts of each mobile disk (disks, wall and central disk count),
