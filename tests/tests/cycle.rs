@@ -654,10 +654,9 @@ fn the_cycle_fire_parameters_share_the_prepared_packing() {
     let mut p = reference_params();
     p.inflations = vec![0.25];
     p.fire = Some(amorph_fire::FireParams {
-        adaptive_dt_max: Some(amorph_fire::AdaptiveDtMax {
-            fraction: 0.9,
-            ..amorph_fire::AdaptiveDtMax::default()
-        }),
+        adaptive_dt_max: Some(amorph_fire::AdaptiveDtMax::with_fraction(
+            amorph_contact::CURVATURE_BOUND_DT_FRACTION,
+        )),
         ..p.pack.fire.clone()
     });
     let dir = fresh_dir("cycle-fire");

@@ -46,7 +46,7 @@ pub struct MinimisersArgs {
     )]
     starts: Vec<String>,
     /// Methods: fire, fire-dtmax6 (dt_max 6·10⁻³), fire-ndelay5 (N_delay 5), fire-adapt
-    /// and fire-adapt-F (dt_max from the curvature bound, fraction 0.5 or F of the
+    /// and fire-adapt-F (dt_max from the curvature bound, fraction 0.9 or F of its
     /// stable step),
     /// fire-nocap (no displacement cap), lbfgs-M (memory M), cg (Polak–Ribière+, restart
     /// every 200 iterations, first trial step 10⁻³), cg-STEP (first trial step STEP); a
@@ -105,17 +105,14 @@ fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method>
         "fire-ndelay5" => Method::Fire(FireParams { n_delay: 5, ..fire }),
         _ if base.starts_with("fire-adapt") => {
             let fraction = match base.strip_prefix("fire-adapt-") {
-                None if base == "fire-adapt" => AdaptiveDtMax::default().fraction,
+                None if base == "fire-adapt" => amorph_contact::CURVATURE_BOUND_DT_FRACTION,
                 Some(f) => f.parse().map_err(|_| {
                     anyhow::anyhow!("method {name:?}: the fraction after fire-adapt- must be a number, e.g. fire-adapt-0.5")
                 })?,
                 None => anyhow::bail!("unknown method {name:?}: did you mean fire-adapt or fire-adapt-F?"),
             };
             Method::Fire(FireParams {
-                adaptive_dt_max: Some(AdaptiveDtMax {
-                    fraction,
-                    ..AdaptiveDtMax::default()
-                }),
+                adaptive_dt_max: Some(AdaptiveDtMax::with_fraction(fraction)),
                 ..fire
             })
         }

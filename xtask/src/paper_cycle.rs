@@ -48,10 +48,9 @@ impl PaperArgs {
             return "";
         }
         params.pack.pressure_search = amorph_packing::PressureSearch::Enthalpy;
-        params.pack.fire.adaptive_dt_max = Some(amorph_fire::AdaptiveDtMax {
-            fraction: 0.9,
-            ..amorph_fire::AdaptiveDtMax::default()
-        });
+        params.pack.fire.adaptive_dt_max = Some(amorph_fire::AdaptiveDtMax::with_fraction(
+            amorph_contact::CURVATURE_BOUND_DT_FRACTION,
+        ));
         "-fast"
     }
 }

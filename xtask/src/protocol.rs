@@ -366,10 +366,9 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 substeps: g.substeps,
                 dynamics: g.dynamics,
                 fire: g.adaptive_fire.then(|| FireParams {
-                    adaptive_dt_max: Some(AdaptiveDtMax {
-                        fraction: 0.9,
-                        ..AdaptiveDtMax::default()
-                    }),
+                    adaptive_dt_max: Some(AdaptiveDtMax::with_fraction(
+                        amorph_contact::CURVATURE_BOUND_DT_FRACTION,
+                    )),
                     ..pack.fire.clone()
                 }),
                 ..CycleParams::default()

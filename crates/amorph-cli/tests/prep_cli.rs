@@ -303,6 +303,13 @@ fn the_adaptive_time_step_flag_reaches_fire() {
     let a = pack(&fixed, &[]);
     let b = pack(&adapt, &["--adaptive-dt-max"]);
     assert_ne!(a.pos, b.pos, "the adaptive step changes the trajectory");
+    // a bare flag is the library's fraction for this bound
+    let explicit = format!(
+        "--adaptive-dt-max={}",
+        amorph_contact::CURVATURE_BOUND_DT_FRACTION
+    );
+    let c = pack(&d.join("explicit.cbor"), &[explicit.as_str()]);
+    assert_eq!(b.pos, c.pos, "bare = {explicit}");
     let p = |c: &amorph_contact::Config| {
         amorph_contact::observe(c, amorph_contact::ContactParams::default())
             .unwrap()

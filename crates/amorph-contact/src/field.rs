@@ -163,6 +163,12 @@ impl Totals {
     }
 }
 
+/// The fraction of the stable step 2/√λ of [`ForceField::curvature_bound`] that FIRE's
+/// adaptive `dt_max` takes in amorph's CLI and xtasks: the bound is 2.7–3.6× the largest
+/// eigenvalue of a packing's Hessian (tested), so 0.9 of its step is about half the true
+/// stable step (at 0.7–0.9 of a tight bound FIRE oscillates at the stability edge).
+pub const CURVATURE_BOUND_DT_FRACTION: f64 = 0.9;
+
 /// The force engine for one container (radii, r_in, r_out fixed between calls unless set).
 #[derive(Clone, Debug)]
 pub struct ForceField {
@@ -438,8 +444,10 @@ impl ForceField {
     /// couple it to its partners) is bounded by Σ_pairs 2(k_c + F_c/ℓ_c) + Σ_wall,
     /// central (k_c + F_c/|x_i|). The bound is the largest row: λ_max ≤ max_i of that.
     /// Every eigenvalue of the Hessian lies below it, so a symplectic step dt < 2/√bound
-    /// is stable for the linearised dynamics. For FIRE's adaptive `dt_max`; costs about
-    /// one force evaluation, and does not depend on the thread count (a max).
+    /// is stable for the linearised dynamics. For FIRE's adaptive `dt_max` (with
+    /// [`CURVATURE_BOUND_DT_FRACTION`]); costs 3–5 force evaluations (it walks the full
+    /// neighbour list, docs/performance.md), and does not depend on the thread count (a
+    /// max).
     pub fn curvature_bound(&mut self, pos: &[DVec2]) -> f64 {
         self.list.ensure(pos, &self.radius, self.r_in, self.r_out);
         let kn = self.params.kn;

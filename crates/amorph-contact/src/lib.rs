@@ -69,7 +69,7 @@ mod params;
 pub use annulus::{Annulus, touches_central, touches_wall};
 pub use config::{Config, ContactError};
 pub use damped::{DISK_MASS, NormalDamping};
-pub use field::{ForceField, Totals};
+pub use field::{CURVATURE_BOUND_DT_FRACTION, ForceField, Totals};
 pub use hertz::{hertz_energy, hertz_force};
 pub use neighbour::{CHUNK, ListState, NeighbourList};
 pub use observe::{Observables, RATTLER_CONTACTS, check_finite_forces, is_rattler, observe};

@@ -147,10 +147,21 @@ pub struct AdaptiveDtMax {
     pub every: u64,
 }
 
+impl AdaptiveDtMax {
+    /// The default ceiling and interval with this `fraction` of the stable step.
+    pub fn with_fraction(fraction: f64) -> Self {
+        AdaptiveDtMax {
+            fraction,
+            ..AdaptiveDtMax::default()
+        }
+    }
+}
+
 impl Default for AdaptiveDtMax {
     /// fraction 0.5, ceiling 3·10⁻², every 100 steps. 0.5 suits a tight bound (at 0.7–0.9
     /// of one FIRE oscillates at the stability edge); the disks' Gershgorin bound is about
-    /// 3× the true curvature, so amorph's CLI and xtasks use 0.9 of it.
+    /// 3× the true curvature, so amorph uses 0.9 of it
+    /// (`amorph_contact::CURVATURE_BOUND_DT_FRACTION`).
     fn default() -> Self {
         AdaptiveDtMax {
             fraction: 0.5,

@@ -41,9 +41,9 @@ pub enum Route {
     /// a full relaxation by the preparation's dynamics after each step (with FIRE, an
     /// intermediate step that uses up the step budget, as at the onset of jamming, is
     /// kept unconverged: the next step moves every disk again, and the end state is
-    /// relaxed to f_tol). The compression stops at the target's wall radius, or, for a pressure target, at the first step
-    /// whose relaxed pressure exceeds the target; the pressure search then brings P to
-    /// the target by affine rescaling from there.
+    /// relaxed to f_tol). The compression stops at the target's wall radius, or, for a
+    /// pressure target, at the first step whose relaxed pressure exceeds the target; the
+    /// pressure search then brings P to the target by affine rescaling from there.
     Compress {
         /// Inward move of the wall per step (the research line: 0.05).
         step: f64,

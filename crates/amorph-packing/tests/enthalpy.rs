@@ -30,6 +30,15 @@ fn pack_ok(p: &PackParams) -> Packing {
     pack(p, &mut |_| {}).unwrap_or_else(|e| panic!("pack({p:?}) failed: {e}"))
 }
 
+/// `pack` on a pool of `threads` rayon threads.
+fn pack_on(threads: usize, p: &PackParams) -> Packing {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| pack_ok(p))
+}
+
 fn evaluations(pk: &Packing) -> u64 {
     pk.relaxations
         .iter()
@@ -178,14 +187,7 @@ fn the_enthalpy_route_is_bitwise_identical_for_1_and_2_threads() {
         f_tol: 1e-3,
         ..FireParams::default()
     };
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| pack_ok(&p))
-    };
-    let (a, b) = (run(1), run(2));
+    let (a, b) = (pack_on(1, &p), pack_on(2, &p));
     assert!(rounds(&a) >= 1);
     assert_eq!(bits(&a.config), bits(&b.config));
     assert_eq!(a.observables, b.observables);
@@ -257,10 +259,9 @@ fn the_method_reads_back_and_bad_parameters_are_refused() {
 #[test]
 fn the_adaptive_time_step_prepares_the_same_ensemble_with_fewer_evaluations() {
     let adaptive = |mut p: PackParams| {
-        p.fire.adaptive_dt_max = Some(amorph_fire::AdaptiveDtMax {
-            fraction: 0.9,
-            ..amorph_fire::AdaptiveDtMax::default()
-        });
+        p.fire.adaptive_dt_max = Some(amorph_fire::AdaptiveDtMax::with_fraction(
+            amorph_contact::CURVATURE_BOUND_DT_FRACTION,
+        ));
         p
     };
     let (mut fixed_evals, mut adaptive_evals) = (0, 0);
@@ -285,14 +286,7 @@ fn the_adaptive_time_step_prepares_the_same_ensemble_with_fewer_evaluations() {
     );
     let mut p = adaptive(params(7000, 5, 30.0, PressureSearch::Enthalpy));
     p.fire.f_tol = 1e-3;
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| pack_ok(&p))
-    };
-    let (a, b) = (run(1), run(2));
+    let (a, b) = (pack_on(1, &p), pack_on(2, &p));
     assert_eq!(bits(&a.config), bits(&b.config));
     assert_eq!(a.search, b.search);
 }

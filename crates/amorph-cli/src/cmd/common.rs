@@ -124,9 +124,32 @@ pub fn contact_params(meta: Option<&Metadata>, wall: Option<WallReffArg>) -> Con
     c
 }
 
-/// Minimiser parameters: defaults with `f_tol` and, if given, `max_steps` and the
-/// fraction of the stable step of `--adaptive-dt-max`.
-pub fn fire_params(f_tol: f64, max_steps: Option<u64>, adaptive: Option<f64>) -> FireParams {
+/// `--adaptive-dt-max[=FRACTION]`, shared by `pack`, `relax` and `cycle`.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct AdaptiveDtArg {
+    /// FIRE's upper time step from the contacts' stiffness: every 100 steps dt_max is set
+    /// to FRACTION (`--adaptive-dt-max=F`; 0.9 if given bare) of the stable step 2/√λ of a
+    /// Gershgorin bound λ on the stiffest curvature, about 3× the true one (never below
+    /// the fixed 3·10⁻³, at most 3·10⁻²); with `cycle`, in the preparation and the
+    /// cycle's relaxations. Fewer steps near jamming, where the contacts are soft; another
+    /// trajectory, so other minima [default: off, or a run file's `[pack.fire]`].
+    // "0.9" is amorph_contact::CURVATURE_BOUND_DT_FRACTION (an attribute takes a literal;
+    // tests/prep_cli.rs checks that a bare flag gives it)
+    #[arg(long, value_name = "FRACTION", num_args = 0..=1, require_equals = true, default_missing_value = "0.9", allow_negative_numbers = true, value_parser = unit_fraction)]
+    pub adaptive_dt_max: Option<f64>,
+}
+
+impl AdaptiveDtArg {
+    /// The FIRE setting the flag asks for, if it was given.
+    pub fn get(&self) -> Option<amorph_fire::AdaptiveDtMax> {
+        self.adaptive_dt_max
+            .map(amorph_fire::AdaptiveDtMax::with_fraction)
+    }
+}
+
+/// Minimiser parameters: defaults with `f_tol` and, if given, `max_steps` and
+/// `--adaptive-dt-max`.
+pub fn fire_params(f_tol: f64, max_steps: Option<u64>, adaptive: &AdaptiveDtArg) -> FireParams {
     let mut f = FireParams {
         f_tol,
         ..FireParams::default()
@@ -134,10 +157,7 @@ pub fn fire_params(f_tol: f64, max_steps: Option<u64>, adaptive: Option<f64>) ->
     if let Some(m) = max_steps {
         f.max_steps = m;
     }
-    f.adaptive_dt_max = adaptive.map(|fraction| amorph_fire::AdaptiveDtMax {
-        fraction,
-        ..amorph_fire::AdaptiveDtMax::default()
-    });
+    f.adaptive_dt_max = adaptive.get();
     f
 }
 

@@ -61,14 +61,9 @@ pub struct CycleArgs {
     /// Effective radius at the outer wall.
     #[arg(long, value_enum)]
     pub wall_reff: Option<WallReffArg>,
-    /// FIRE's upper time step from the contacts' stiffness, in the preparation and in the
-    /// cycle's relaxations: every 100 steps dt_max is set to FRACTION
-    /// (`--adaptive-dt-max=F`; 0.9 if given bare) of the stable step 2/√λ of a Gershgorin bound λ on the stiffest
-    /// curvature (never below the fixed 3·10⁻³, at most 3·10⁻²). Fewer steps near
-    /// jamming; another trajectory, so other minima [default: off, or the run file's
-    /// `[pack.fire.adaptive_dt_max]`].
-    #[arg(long, value_name = "FRACTION", num_args = 0..=1, require_equals = true, default_missing_value = "0.9", allow_negative_numbers = true, value_parser = common::unit_fraction)]
-    pub adaptive_dt_max: Option<f64>,
+    /// `--adaptive-dt-max[=FRACTION]`.
+    #[command(flatten)]
+    pub adaptive: common::AdaptiveDtArg,
     /// After each radius change, run damped MD (a = F − γv) for this long before FIRE
     /// (inertial relaxation; default: FIRE alone).
     #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = common::positive_f64)]
@@ -126,11 +121,8 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
     if let Some(f) = args.f_tol {
         p.pack.fire.f_tol = f;
     }
-    if let Some(fraction) = args.adaptive_dt_max {
-        p.pack.fire.adaptive_dt_max = Some(amorph_fire::AdaptiveDtMax {
-            fraction,
-            ..amorph_fire::AdaptiveDtMax::default()
-        });
+    if let Some(a) = args.adaptive.get() {
+        p.pack.fire.adaptive_dt_max = Some(a);
     }
     if let Some(w) = args.wall_reff {
         p.pack.contact.wall_reff = w.into();

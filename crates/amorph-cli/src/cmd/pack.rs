@@ -52,13 +52,9 @@ pub struct PackArgs {
     /// FIRE step budget per relaxation [default: 1000000].
     #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..), allow_negative_numbers = true)]
     pub max_steps: Option<u64>,
-    /// FIRE's upper time step from the contacts' stiffness: every 100 steps dt_max is set
-    /// to FRACTION (`--adaptive-dt-max=F`; 0.9 if given bare) of the stable step 2/√λ of a
-    /// Gershgorin bound λ on the stiffest curvature, about 3× the true one (never below
-    /// the fixed 3·10⁻³, at most 3·10⁻²). Fewer steps near jamming, where the contacts
-    /// are soft; another trajectory, so another minimum [default: off].
-    #[arg(long, value_name = "FRACTION", num_args = 0..=1, require_equals = true, default_missing_value = "0.9", allow_negative_numbers = true, value_parser = common::unit_fraction)]
-    pub adaptive_dt_max: Option<f64>,
+    /// `--adaptive-dt-max[=FRACTION]`.
+    #[command(flatten)]
+    pub adaptive: common::AdaptiveDtArg,
     /// Radius of the central disk.
     #[arg(long, value_name = "R", default_value_t = 0.65, allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub r_in: f64,
@@ -99,7 +95,7 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         r_in: args.r_in,
         target,
         contact,
-        fire: common::fire_params(args.f_tol, args.max_steps, args.adaptive_dt_max),
+        fire: common::fire_params(args.f_tol, args.max_steps, &args.adaptive),
         dynamics: args.dynamics.apply(amorph_packing::Dynamics::Fire)?,
         ..PackParams::default()
     };
