@@ -47,7 +47,8 @@ pub struct MinimisersArgs {
     starts: Vec<String>,
     /// Methods: fire, fire-dtmax6 (dt_max 6·10⁻³), fire-ndelay5 (N_delay 5), fire-adapt
     /// and fire-adapt-F (dt_max from the curvature bound, fraction 0.9 or F of its
-    /// stable step),
+    /// stable step), fire-jacobi and fire-jacobi-F (fire-adapt with a mass per disk in
+    /// proportion to its stiffness at the start, floor F of the stiffest, default 0.05),
     /// fire-nocap (no displacement cap), lbfgs-M (memory M), cg (Polak–Ribière+, restart
     /// every 200 iterations, first trial step 10⁻³), cg-STEP (first trial step STEP); a
     /// suffix -hz on lbfgs-M or cg[-STEP] takes the Hager–Zhang line search instead of
@@ -73,6 +74,9 @@ pub struct MinimisersArgs {
 #[derive(Clone, Debug)]
 enum Method {
     Fire(FireParams),
+    /// FIRE with per-disk masses from the contacts' stiffness at the start (floor: the
+    /// lightest mass, as a fraction of the stiffest disk's).
+    Jacobi(FireParams, f64),
     Gradient(GradientParams),
 }
 
@@ -116,6 +120,22 @@ fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method>
                 ..fire
             })
         }
+        _ if base.starts_with("fire-jacobi") => {
+            let floor = match base.strip_prefix("fire-jacobi-") {
+                None if base == "fire-jacobi" => 0.05,
+                Some(f) => f.parse().ok().filter(|f: &f64| *f > 0.0 && *f <= 1.0).ok_or_else(|| {
+                    anyhow::anyhow!("method {name:?}: the mass floor after fire-jacobi- must be a number in (0, 1], e.g. fire-jacobi-0.05")
+                })?,
+                None => anyhow::bail!("unknown method {name:?}: did you mean fire-jacobi or fire-jacobi-F?"),
+            };
+            Method::Jacobi(
+                FireParams {
+                    adaptive_dt_max: Some(AdaptiveDtMax::default()),
+                    ..fire
+                },
+                floor,
+            )
+        }
         "fire-nocap" => Method::Fire(FireParams {
             max_displacement: None,
             ..fire
@@ -140,7 +160,7 @@ fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method>
                 })
             } else {
                 anyhow::bail!(
-                    "unknown method {name:?}: use fire, fire-dtmax6, fire-ndelay5, fire-adapt[-F], fire-nocap, lbfgs-M or cg[-STEP]"
+                    "unknown method {name:?}: use fire, fire-dtmax6, fire-ndelay5, fire-adapt[-F], fire-jacobi[-F], fire-nocap, lbfgs-M or cg[-STEP]"
                 )
             }
         }
@@ -199,9 +219,13 @@ fn start(root: &Path, name: &str, n: usize, seed: u64) -> anyhow::Result<Config>
 fn run_one(cfg: &Config, method: &Method) -> anyhow::Result<(bool, u64, f64, f64, String)> {
     let mut c = cfg.clone();
     let mut ff = ForceField::new(&c, ContactParams::default())?;
+    if let Method::Jacobi(p, floor) = method {
+        return run_jacobi(&mut ff, &mut c, p, *floor);
+    }
     let x: &mut [f64] = bytemuck::cast_slice_mut(&mut c.pos);
     let mut obj = Disks(&mut ff);
     Ok(match method {
+        Method::Jacobi(..) => unreachable!("handled above"),
         Method::Fire(p) => match minimize(&mut obj, x, p) {
             Ok(r) => (
                 true,
@@ -237,6 +261,101 @@ fn run_one(cfg: &Config, method: &Method) -> anyhow::Result<(bool, u64, f64, f64
             Err(e) => return Err(e.into()),
         },
     })
+}
+
+/// The disks' problem in the coordinates y = √m x of per-disk masses m (FIRE's unit
+/// masses in y are masses m in x): E(y) = E(x), F_y = F_x/√m. The masses are fixed at
+/// the start, m_i = clamp(row_i / row_max, floor, 1) with row_i disk i's Gershgorin row
+/// ([`ForceField::curvature_rows`]): soft disks are light and move further per step.
+/// Since m ≤ 1, |F_y| ≥ |F_x| disk by disk, so FIRE's F_max < f_tol in y implies it in x.
+struct Jacobi<'a> {
+    ff: &'a mut ForceField,
+    /// √m per disk.
+    s: Vec<f64>,
+    x: Vec<f64>,
+    fx: Vec<f64>,
+}
+
+impl Jacobi<'_> {
+    fn set_x(&mut self, y: &[f64]) {
+        for (i, s) in self.s.iter().enumerate() {
+            self.x[2 * i] = y[2 * i] / s;
+            self.x[2 * i + 1] = y[2 * i + 1] / s;
+        }
+    }
+}
+
+impl amorph_fire::Objective for Jacobi<'_> {
+    fn block(&self) -> usize {
+        2
+    }
+    fn evaluate(&mut self, y: &[f64], f: &mut [f64]) -> f64 {
+        self.set_x(y);
+        let e = self.ff.compute_flat(&self.x, &mut self.fx).energy;
+        for (i, s) in self.s.iter().enumerate() {
+            f[2 * i] = self.fx[2 * i] / s;
+            f[2 * i + 1] = self.fx[2 * i + 1] / s;
+        }
+        e
+    }
+    /// max_i row_i / m_i: the bound of the scaled Hessian's diagonal blocks, not of
+    /// its off-diagonal ones between masses of different size (a heuristic, not a
+    /// bound; FIRE's uphill test catches a step too long).
+    fn curvature_bound(&mut self, y: &[f64]) -> Option<f64> {
+        self.set_x(y);
+        let rows = self.ff.curvature_rows(bytemuck::cast_slice(&self.x));
+        Some(
+            rows.iter()
+                .zip(&self.s)
+                .fold(0.0, |m: f64, (r, s)| m.max(r / (s * s))),
+        )
+    }
+}
+
+fn run_jacobi(
+    ff: &mut ForceField,
+    c: &mut Config,
+    p: &FireParams,
+    floor: f64,
+) -> anyhow::Result<(bool, u64, f64, f64, String)> {
+    let rows = ff.curvature_rows(&c.pos);
+    let top = rows.iter().copied().fold(0.0, f64::max);
+    anyhow::ensure!(top > 0.0, "no contacts: nothing to precondition");
+    let s: Vec<f64> = rows
+        .iter()
+        .map(|r| (r / top).clamp(floor, 1.0).sqrt())
+        .collect();
+    let x0: &[f64] = bytemuck::cast_slice(&c.pos);
+    let mut y: Vec<f64> = x0.iter().enumerate().map(|(k, x)| x * s[k / 2]).collect();
+    let n2 = x0.len();
+    let mut obj = Jacobi {
+        ff,
+        s,
+        x: vec![0.0; n2],
+        fx: vec![0.0; n2],
+    };
+    let (converged, report, note) = match minimize(&mut obj, &mut y, p) {
+        Ok(r) => (true, r, "converged"),
+        Err(FireError::NotConverged { report, .. } | FireError::Stalled { report, .. }) => {
+            (false, *report, "not converged")
+        }
+        Err(e) => return Err(e.into()),
+    };
+    // F_max in x, the quantity the other methods report
+    let mut f = vec![0.0; n2];
+    obj.set_x(&y);
+    let t = obj.ff.compute_flat(&obj.x, &mut f);
+    let f_max = f
+        .chunks_exact(2)
+        .map(|b| b[0].hypot(b[1]))
+        .fold(0.0, f64::max);
+    Ok((
+        converged,
+        report.evaluations,
+        t.energy,
+        f_max,
+        format!("{} uphill, {note}", report.uphill_steps),
+    ))
 }
 
 fn median(v: &mut [f64]) -> f64 {

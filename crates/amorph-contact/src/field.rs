@@ -450,55 +450,86 @@ impl ForceField {
     /// max).
     pub fn curvature_bound(&mut self, pos: &[DVec2]) -> f64 {
         self.list.ensure(pos, &self.radius, self.r_in, self.r_out);
-        let kn = self.params.kn;
-        let radius = &self.radius[..];
-        let list = &self.list;
-        // ‖K_c‖ ≤ k_c + F_c/ℓ_c = k_n √(R_eff δ) (3/2 + δ/ℓ)
-        let norm = |reff: f64, delta: f64, l: f64, k: f64| {
-            k * (reff * delta).sqrt() * (1.5 + delta / l.max(f64::MIN_POSITIVE))
-        };
-        let pairs = |i: usize| {
-            let (xi, ri) = (pos[i], radius[i]);
-            let mut s = 0.0;
-            for &j in list.neighbours(i) {
-                let rj = radius[j as usize];
-                let sum = ri + rj;
-                let l = (xi - pos[j as usize]).length();
-                let delta = sum - l;
-                if delta > 0.0 {
-                    s += 2.0 * norm(ri * rj / sum, delta, l, kn);
-                }
-            }
-            s
-        };
         // the disks' rows from their pair contacts (a max: any order, the same bits)
         let bulk = (0..pos.len())
             .into_par_iter()
             .with_min_len(CHUNK)
-            .map(pairs)
+            .map(|i| self.pair_row(pos, i))
             .reduce(|| 0.0, f64::max);
         // the few disks that may touch the central disk or the wall: their whole row
-        let (r_in, r_out) = (self.r_in, self.r_out);
-        let wkn = self.params.wall_kn();
-        let mut edge: Vec<u32> = list.inner.iter().chain(&list.wall).copied().collect();
-        edge.sort_unstable();
-        edge.dedup();
-        let rim = edge.iter().fold(0.0f64, |m, &i| {
-            let i = i as usize;
-            let (xi, ri) = (pos[i], radius[i]);
-            let l = xi.length();
-            let mut s = pairs(i);
-            let d_in = ri + r_in - l;
-            if d_in > 0.0 {
-                s += norm(ri * r_in / (ri + r_in), d_in, l, kn);
-            }
-            let d_out = l + ri - r_out;
-            if d_out > 0.0 {
-                s += norm(self.params.wall_reff(ri, r_out), d_out, l, wkn);
-            }
-            m.max(s)
+        let rim = self.edge_disks().iter().fold(0.0f64, |m, &i| {
+            m.max(self.rim_row(pos, i, self.pair_row(pos, i)))
         });
         bulk.max(rim)
+    }
+
+    /// Each disk's row of the block-Gershgorin bound of
+    /// [`curvature_bound`](Self::curvature_bound) (whose value is their largest): an
+    /// upper bound on the stiffness that disk feels, for a per-disk mass (a Jacobi
+    /// preconditioner). A rattler's row is 0. Does not depend on the thread count.
+    pub fn curvature_rows(&mut self, pos: &[DVec2]) -> Vec<f64> {
+        self.list.ensure(pos, &self.radius, self.r_in, self.r_out);
+        let mut rows: Vec<f64> = (0..pos.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| self.pair_row(pos, i))
+            .collect();
+        for i in self.edge_disks() {
+            rows[i] = self.rim_row(pos, i, rows[i]);
+        }
+        rows
+    }
+
+    /// ‖K_c‖ ≤ k_c + F_c/ℓ_c = k √(R_eff δ) (3/2 + δ/ℓ) for a contact of stiffness k.
+    fn contact_norm(reff: f64, delta: f64, l: f64, k: f64) -> f64 {
+        k * (reff * delta).sqrt() * (1.5 + delta / l.max(f64::MIN_POSITIVE))
+    }
+
+    /// Disk i's Gershgorin row from its pair contacts (the list must be current).
+    fn pair_row(&self, pos: &[DVec2], i: usize) -> f64 {
+        let (xi, ri) = (pos[i], self.radius[i]);
+        let mut s = 0.0;
+        for &j in self.list.neighbours(i) {
+            let rj = self.radius[j as usize];
+            let sum = ri + rj;
+            let l = (xi - pos[j as usize]).length();
+            let delta = sum - l;
+            if delta > 0.0 {
+                s += 2.0 * Self::contact_norm(ri * rj / sum, delta, l, self.params.kn);
+            }
+        }
+        s
+    }
+
+    /// `s` (disk i's row from its pairs) plus its terms from the central disk and the
+    /// wall.
+    fn rim_row(&self, pos: &[DVec2], i: usize, mut s: f64) -> f64 {
+        let (xi, ri) = (pos[i], self.radius[i]);
+        let l = xi.length();
+        let d_in = ri + self.r_in - l;
+        if d_in > 0.0 {
+            s += Self::contact_norm(ri * self.r_in / (ri + self.r_in), d_in, l, self.params.kn);
+        }
+        let d_out = l + ri - self.r_out;
+        if d_out > 0.0 {
+            s += Self::contact_norm(
+                self.params.wall_reff(ri, self.r_out),
+                d_out,
+                l,
+                self.params.wall_kn(),
+            );
+        }
+        s
+    }
+
+    /// The disks that may touch the central disk or the wall, sorted, once each.
+    fn edge_disks(&self) -> Vec<usize> {
+        let mut edge: Vec<usize> = (self.list.inner.iter().chain(&self.list.wall))
+            .map(|&i| i as usize)
+            .collect();
+        edge.sort_unstable();
+        edge.dedup();
+        edge
     }
 
     /// Number of contacts of each mobile disk (disks, wall and central disk count),

@@ -515,5 +515,28 @@ fn the_curvature_bound_lies_above_the_hessian_spectrum() {
             bound <= 4.0 * lam_max,
             "seed {seed}: bound {bound:.6e} more than 4× the largest eigenvalue {lam_max:.6e}"
         );
+        // the per-disk rows: their largest is the bound, bit for bit, and each lies above
+        // its disk's block row of the Hessian, Σ_j ‖H_ij‖₂ ≥ Σ_j ‖H_ij‖_∞/√2 (the
+        // ∞-norm of a 2×2 block over √2 is a lower bound of its 2-norm)
+        let rows = ff.curvature_rows(&cfg.pos);
+        assert_eq!(rows.iter().copied().fold(0.0, f64::max), bound);
+        let mut rattlers = 0;
+        for (i, &r) in rows.iter().enumerate() {
+            let mut s = 0.0;
+            for j in 0..cfg.n() {
+                let b = |a: usize, c: usize| hess[2 * i + a][2 * j + c];
+                s += (b(0, 0).abs() + b(0, 1).abs()).max(b(1, 0).abs() + b(1, 1).abs())
+                    / std::f64::consts::SQRT_2;
+            }
+            assert!(
+                s <= r * (1.0 + 1e-4) + 1e-3,
+                "seed {seed}, disk {i}: row {r:.4e} below the Hessian's {s:.4e}"
+            );
+            rattlers += usize::from(r == 0.0);
+        }
+        assert!(
+            rattlers < cfg.n() / 2,
+            "seed {seed}: {rattlers} rows of zero"
+        );
     }
 }
