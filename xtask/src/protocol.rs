@@ -8,7 +8,9 @@
 //! (ΔE/A)/(κo² I), how often E_1 < E_b, and the fraction of disks that rearranged
 //! (|X_f − X_b| > 0.1 R1). Writes `target/paper/protocol.{md,csv}` and
 //! `target/paper/protocol-runs.csv` (one line per run); resumable (finished runs are
-//! read back, interrupted ones resume from their checkpoints). A run that fails (a
+//! read back, interrupted ones resume from their checkpoints; a run's results.json is
+//! written after each of its inflations, so `--report` tabulates a study still running
+//! with the inflations it has finished). A run that fails (a
 //! relaxation that does not converge, say) does not stop the study: its error goes to
 //! its directory's `failed.txt`, the table lists it, and later invocations skip it until
 //! that file is deleted.
@@ -266,6 +268,38 @@ struct RunRow {
 /// A run whose rearranged fraction exceeds this has a system-spanning rearrangement.
 const SPANNING: f64 = 0.5;
 
+/// [`run_cycle`] one inflation at a time: the cycle of the first inflation, then of the
+/// first two (resuming the first's stages from their checkpoints), and so on, so that
+/// results.json holds each inflation as soon as it is done and a study that is stopped
+/// or still running can be tabulated (`--report`) with the inflations it has. The last
+/// run is the run of all the inflations; a run that results.json already holds is not
+/// redone.
+fn run_by_inflation(
+    params: &CycleParams,
+    dir: &Path,
+    resume: bool,
+    events: &mut dyn FnMut(&amorph_cycle::CycleEvent) -> std::ops::ControlFlow<()>,
+) -> anyhow::Result<CycleResults> {
+    let have: Vec<f64> = std::fs::read(dir.join("results.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<CycleResults>(&b).ok())
+        .map(|r| r.params.inflations)
+        .unwrap_or_default();
+    let all = &params.inflations;
+    let mut last = None;
+    for k in 1..=all.len() {
+        if k < all.len() && have.len() >= k && have[..k] == all[..k] {
+            continue;
+        }
+        let p = CycleParams {
+            inflations: all[..k].to_vec(),
+            ..params.clone()
+        };
+        last = Some(run_cycle(&p, dir, resume || k > 1, events)?);
+    }
+    last.ok_or_else(|| anyhow::anyhow!("no inflations to run"))
+}
+
 /// The fraction of disks with |X_f − X_b| > 0.1 R1 (`amorph_cycle::rearranged_fraction`)
 /// between a run's stored prepared and final configurations.
 fn fraction_rearranged(dir: &Path, eps: f64) -> anyhow::Result<f64> {
@@ -445,7 +479,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 eprintln!("protocol: {} seed {seed} (N = {n}) ...", g.name);
                 // long runs (a damped leg at N = 80,000 takes hours) say where they are
                 let mut printer = crate::paper_cycle::progress_printer_every(60.0);
-                let res = match run_cycle(&params, &dir, resume, &mut printer) {
+                let res = match run_by_inflation(&params, &dir, resume, &mut printer) {
                     Ok(res) => res,
                     Err(e) => {
                         // one failed run (a relaxation that does not converge near
