@@ -887,4 +887,41 @@ mod tests {
         // away from the paper's pressure, no paper line
         assert!(figure_panels(&chosen, &rows, &[])[0].lines.is_empty());
     }
+
+    /// One inflation at a time gives the one-shot run's results.json, and after the
+    /// first inflation results.json holds it alone.
+    #[test]
+    fn a_cycle_run_by_inflation_is_the_one_shot_cycle() {
+        let tmp = std::env::temp_dir().join(format!("amorph-by-inflation-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        let params = CycleParams {
+            pack: amorph_packing::PackParams {
+                n: 120,
+                seed: 3,
+                ..Default::default()
+            },
+            inflations: vec![0.05, 0.2],
+            ..CycleParams::default()
+        };
+        let mut quiet = |_: &amorph_cycle::CycleEvent| std::ops::ControlFlow::Continue(());
+        let one = run_cycle(&params, &tmp.join("one"), false, &mut quiet).unwrap();
+        // stop after the first inflation: a study stopped there
+        let first = CycleParams {
+            inflations: vec![0.05],
+            ..params.clone()
+        };
+        run_by_inflation(&first, &tmp.join("by"), false, &mut quiet).unwrap();
+        let partial: CycleResults =
+            serde_json::from_slice(&std::fs::read(tmp.join("by/results.json")).unwrap()).unwrap();
+        assert_eq!(partial.params.inflations, [0.05]);
+        let by = run_by_inflation(&params, &tmp.join("by"), true, &mut quiet).unwrap();
+        assert_eq!(by.rows.len(), 2);
+        assert_eq!(
+            std::fs::read(tmp.join("one/results.json")).unwrap(),
+            std::fs::read(tmp.join("by/results.json")).unwrap(),
+            "results.json differs"
+        );
+        assert_eq!(one.rows[1].delta_e_percent, by.rows[1].delta_e_percent);
+        std::fs::remove_dir_all(&tmp).unwrap();
+    }
 }
