@@ -13,7 +13,8 @@
 //! with the inflations it has finished). A run that fails (a
 //! relaxation that does not converge, say) does not stop the study: its error goes to
 //! its directory's `failed.txt`, the table lists it, and later invocations skip it until
-//! that file is deleted.
+//! that file is deleted. A run another process holds (its directory is locked) is
+//! skipped, not recorded as failed.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -481,6 +482,17 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 let mut printer = crate::paper_cycle::progress_printer_every(60.0);
                 let res = match run_by_inflation(&params, &dir, resume, &mut printer) {
                     Ok(res) => res,
+                    Err(e)
+                        if matches!(
+                            e.downcast_ref::<amorph_cycle::CycleError>(),
+                            Some(amorph_cycle::CycleError::Locked(_))
+                        ) =>
+                    {
+                        // another process runs it (a study shared by processes): not a
+                        // failure of the run, so nothing is recorded against it
+                        eprintln!("protocol: {} seed {seed} skipped: {e}", g.name);
+                        continue;
+                    }
                     Err(e) => {
                         // one failed run (a relaxation that does not converge near
                         // jamming, say) must not stop an ensemble: record it and go on
