@@ -219,13 +219,10 @@ fn start(root: &Path, name: &str, n: usize, seed: u64) -> anyhow::Result<Config>
 fn run_one(cfg: &Config, method: &Method) -> anyhow::Result<(bool, u64, f64, f64, String)> {
     let mut c = cfg.clone();
     let mut ff = ForceField::new(&c, ContactParams::default())?;
-    if let Method::Jacobi(p, floor) = method {
-        return run_jacobi(&mut ff, &mut c, p, *floor);
-    }
     let x: &mut [f64] = bytemuck::cast_slice_mut(&mut c.pos);
     let mut obj = Disks(&mut ff);
     Ok(match method {
-        Method::Jacobi(..) => unreachable!("handled above"),
+        Method::Jacobi(p, floor) => return run_jacobi(obj.0, x, p, *floor),
         Method::Fire(p) => match minimize(&mut obj, x, p) {
             Ok(r) => (
                 true,
@@ -278,10 +275,15 @@ struct Jacobi<'a> {
 
 impl Jacobi<'_> {
     fn set_x(&mut self, y: &[f64]) {
-        for (i, s) in self.s.iter().enumerate() {
-            self.x[2 * i] = y[2 * i] / s;
-            self.x[2 * i + 1] = y[2 * i + 1] / s;
-        }
+        unscale(&self.s, y, &mut self.x);
+    }
+}
+
+/// out = v/√m, block by block (x from y, and F_y from F_x).
+fn unscale(s: &[f64], v: &[f64], out: &mut [f64]) {
+    for ((o, v), s) in out.chunks_exact_mut(2).zip(v.chunks_exact(2)).zip(s) {
+        o[0] = v[0] / s;
+        o[1] = v[1] / s;
     }
 }
 
@@ -292,10 +294,7 @@ impl amorph_fire::Objective for Jacobi<'_> {
     fn evaluate(&mut self, y: &[f64], f: &mut [f64]) -> f64 {
         self.set_x(y);
         let e = self.ff.compute_flat(&self.x, &mut self.fx).energy;
-        for (i, s) in self.s.iter().enumerate() {
-            f[2 * i] = self.fx[2 * i] / s;
-            f[2 * i + 1] = self.fx[2 * i + 1] / s;
-        }
+        unscale(&self.s, &self.fx, f);
         e
     }
     /// max_i row_i / m_i: the bound of the scaled Hessian's diagonal blocks, not of
@@ -314,18 +313,17 @@ impl amorph_fire::Objective for Jacobi<'_> {
 
 fn run_jacobi(
     ff: &mut ForceField,
-    c: &mut Config,
+    x0: &[f64],
     p: &FireParams,
     floor: f64,
 ) -> anyhow::Result<(bool, u64, f64, f64, String)> {
-    let rows = ff.curvature_rows(&c.pos);
+    let rows = ff.curvature_rows(bytemuck::cast_slice(x0));
     let top = rows.iter().copied().fold(0.0, f64::max);
     anyhow::ensure!(top > 0.0, "no contacts: nothing to precondition");
     let s: Vec<f64> = rows
         .iter()
         .map(|r| (r / top).clamp(floor, 1.0).sqrt())
         .collect();
-    let x0: &[f64] = bytemuck::cast_slice(&c.pos);
     let mut y: Vec<f64> = x0.iter().enumerate().map(|(k, x)| x * s[k / 2]).collect();
     let n2 = x0.len();
     let mut obj = Jacobi {

@@ -274,7 +274,8 @@ const SPANNING: f64 = 0.5;
 /// results.json holds each inflation as soon as it is done and a study that is stopped
 /// or still running can be tabulated (`--report`) with the inflations it has. The last
 /// run is the run of all the inflations; a run that results.json already holds is not
-/// redone.
+/// redone. The price is the analysis (profiles, fits) of the earlier inflations, redone
+/// by each later run: seconds at N = 80,000, against tens of minutes per leg.
 fn run_by_inflation(
     params: &CycleParams,
     dir: &Path,
