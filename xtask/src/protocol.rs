@@ -275,7 +275,8 @@ const SPANNING: f64 = 0.5;
 /// or still running can be tabulated (`--report`) with the inflations it has. The last
 /// run is the run of all the inflations; a run that results.json already holds is not
 /// redone. The price is the analysis (profiles, fits) of the earlier inflations, redone
-/// by each later run: seconds at N = 80,000, against tens of minutes per leg.
+/// by each later run: at N = 80,000 a restart passed two finished inflations in under a
+/// minute, against tens of minutes per leg.
 fn run_by_inflation(
     params: &CycleParams,
     dir: &Path,
