@@ -336,9 +336,23 @@ fn fmt_ms(v: &[f64], prec: usize) -> String {
     }
 }
 
+/// The seeds run are `seed_from..=seeds`; an empty range would run nothing and print an
+/// empty table, which looks like a finished study, so it is an error.
+fn check_seed_range(seed_from: u64, seeds: u64) -> anyhow::Result<()> {
+    if seed_from == 0 || seed_from > seeds {
+        anyhow::bail!(
+            "--seed-from {seed_from} with --seeds {seeds} selects no seed: seeds run from \
+             --seed-from to --seeds inclusive, both counted from 1 (for seed 3 alone, pass \
+             --seed-from 3 --seeds 3)"
+        );
+    }
+    Ok(())
+}
+
 /// Run the study.
 pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let n = args.n.unwrap_or(if args.full { 80_000 } else { 10_000 });
+    check_seed_range(args.seed_from, args.seeds)?;
     let all = groups();
     let chosen: Vec<&Group> = match &args.groups {
         Some(names) => {
@@ -836,6 +850,16 @@ fn figure_panels(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_empty_seed_range_is_an_error_that_names_the_fix() {
+        // `--seeds 1 --seed-from 2` ran nothing and printed an empty table
+        let e = check_seed_range(2, 1).unwrap_err().to_string();
+        assert!(e.contains("--seed-from 2") && e.contains("--seeds 1"), "{e}");
+        assert!(check_seed_range(0, 3).is_err());
+        assert!(check_seed_range(3, 3).is_ok());
+        assert!(check_seed_range(1, 6).is_ok());
+    }
 
     fn row(group: &str, seed: u64, eps: f64, de: f64, rearranged: f64) -> RunRow {
         RunRow {
