@@ -56,6 +56,12 @@ pub struct ProtocolArgs {
     /// processes share the study.
     #[arg(long)]
     report: bool,
+    /// Tabulate and plot the runs of a runs CSV written by this study (e.g. the committed
+    /// `docs/figures/protocol-n80000-runs.csv`, whose runs live in several directories)
+    /// instead of the run directories; runs nothing. `--n`, `--pressure` and `--groups`
+    /// name the output and choose the groups, as for a run.
+    #[arg(long, value_name = "CSV")]
+    from_runs: Option<PathBuf>,
     /// Preparation: `random` (placement, FIRE, pressure search), `compress` (the
     /// research line's stepwise compression of the wall by 0.05 from Φ = 0.80, FIRE after
     /// each step, then the pressure search), `compress-dem` (the same compression with each
@@ -382,12 +388,24 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             })
             .collect(),
     };
+    let out = crate::root().join("target/paper");
+    if let Some(csv) = &args.from_runs {
+        let text = std::fs::read_to_string(csv)
+            .with_context(|| format!("reading the runs CSV {}", csv.display()))?;
+        let rows = parse_runs(&text).with_context(|| format!("in {}", csv.display()))?;
+        std::fs::create_dir_all(&out)?;
+        write_tables(&out, n, args, &chosen, &rows, &[])?;
+        println!(
+            "{}",
+            std::fs::read_to_string(out.join(format!("{}.md", stem(n, args))))?
+        );
+        return Ok(());
+    }
     let base: PathBuf = crate::root().join(format!(
         "target/protocol/n{n}-p{}{}",
         args.pressure,
         args.variant()
     ));
-    let out = crate::root().join("target/paper");
     std::fs::create_dir_all(&out)?;
     let mut rows: Vec<RunRow> = Vec::new();
     // (group, seed, error) of the runs that failed
@@ -608,17 +626,61 @@ fn stem(n: usize, args: &ProtocolArgs) -> String {
     }
 }
 
-fn write_tables(
-    out: &Path,
-    n: usize,
-    args: &ProtocolArgs,
-    chosen: &[&Group],
-    rows: &[RunRow],
-    failed: &[(String, u64, String)],
-) -> anyhow::Result<()> {
-    let mut runs = String::from(
-        "group,seed,inflation,delta_e_percent,delta_p_percent,e_b,e_1,p_f,kappa_e,kappa_o,chi2_dof,ratio,rearranged_fraction,dem_steps,fire_steps,dissipated,seconds\n",
-    );
+/// The header of the runs CSV, one line per run.
+const RUNS_HEADER: &str = "group,seed,inflation,delta_e_percent,delta_p_percent,e_b,e_1,p_f,kappa_e,kappa_o,chi2_dof,ratio,rearranged_fraction,dem_steps,fire_steps,dissipated,seconds";
+
+/// Read the runs CSV that [`write_tables`] writes.
+fn parse_runs(text: &str) -> anyhow::Result<Vec<RunRow>> {
+    let mut lines = text.lines();
+    if lines.next().map(str::trim) != Some(RUNS_HEADER) {
+        anyhow::bail!(
+            "not a runs CSV of `cargo xtask protocol`: the first line must be\n{RUNS_HEADER}"
+        );
+    }
+    let mut rows = Vec::new();
+    for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let f: Vec<&str> = line.trim().split(',').collect();
+        let lineno = i + 2;
+        if f.len() != 17 {
+            anyhow::bail!("line {lineno}: {} fields, expected 17", f.len());
+        }
+        let x = |k: usize| -> anyhow::Result<f64> {
+            f[k].parse::<f64>().with_context(|| {
+                format!("line {lineno}, field {} = {:?}: not a number", k + 1, f[k])
+            })
+        };
+        let u = |k: usize| -> anyhow::Result<u64> {
+            f[k].parse::<u64>().with_context(|| {
+                format!("line {lineno}, field {} = {:?}: not a whole number", k + 1, f[k])
+            })
+        };
+        rows.push(RunRow {
+            group: f[0].to_string(),
+            seed: u(1)?,
+            eps: x(2)?,
+            delta_e_percent: x(3)?,
+            delta_p_percent: x(4)?,
+            e_b: x(5)?,
+            e_1: x(6)?,
+            p_f: x(7)?,
+            kappa_e: x(8)?,
+            kappa_o: x(9)?,
+            chi2_dof: x(10)?,
+            ratio: x(11)?,
+            rearranged: x(12)?,
+            dem_steps: u(13)?,
+            fire_steps: u(14)?,
+            dissipated: x(15)?,
+            seconds: x(16)?,
+        });
+    }
+    Ok(rows)
+}
+
+/// The runs CSV: [`RUNS_HEADER`], then one line per run (floats in Rust's shortest
+/// round-trip form, so [`parse_runs`] reads back the same values).
+fn runs_csv(rows: &[RunRow]) -> String {
+    let mut runs = format!("{RUNS_HEADER}\n");
     for r in rows {
         let _ = writeln!(
             runs,
@@ -642,6 +704,18 @@ fn write_tables(
             r.seconds
         );
     }
+    runs
+}
+
+fn write_tables(
+    out: &Path,
+    n: usize,
+    args: &ProtocolArgs,
+    chosen: &[&Group],
+    rows: &[RunRow],
+    failed: &[(String, u64, String)],
+) -> anyhow::Result<()> {
+    let runs = runs_csv(rows);
     let stem = stem(n, args);
     amorph_io::write_atomic(&out.join(format!("{stem}-runs.csv")), runs.as_bytes())?;
     let mut md = format!(
@@ -881,6 +955,27 @@ mod tests {
             dissipated: 0.0,
             seconds: 1.0,
         }
+    }
+
+    #[test]
+    fn the_runs_csv_reads_back_the_runs_it_was_written_from() {
+        let mut rows = vec![
+            row("fire", 1, 0.05, 0.1631521931646821, 0.0001875),
+            row("dem-gn5000", 3, 0.25, 11.53, 0.12),
+        ];
+        rows[0].ratio = f64::NAN;
+        rows[1].dissipated = -0.0;
+        rows[1].dem_steps = 400_000;
+        let text = runs_csv(&rows);
+        let back = parse_runs(&text).unwrap();
+        assert_eq!(format!("{rows:?}"), format!("{back:?}"));
+        // the wrong file, a short line and a bad number are errors that say where
+        assert!(parse_runs("a,b\n").unwrap_err().to_string().contains("first line"));
+        let short = format!("{RUNS_HEADER}\nfire,1,0.05\n");
+        assert!(format!("{:#}", parse_runs(&short).unwrap_err()).contains("line 2: 3 fields"));
+        let bad = text.replacen("0.1631521931646821", "x", 1);
+        let e = format!("{:#}", parse_runs(&bad).unwrap_err());
+        assert!(e.contains("line 2, field 4"), "{e}");
     }
 
     #[test]
