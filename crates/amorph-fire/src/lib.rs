@@ -459,161 +459,290 @@ pub fn minimize_with<O, C>(
     obj: &mut O,
     x: &mut [f64],
     params: &FireParams,
-    mut callback: C,
+    callback: C,
 ) -> Result<FireReport, FireError>
 where
     O: Objective + ?Sized,
     C: FnMut(&StepInfo) -> ControlFlow<()>,
 {
     params.validate()?;
-    let block = obj.block();
-    let n = x.len();
-    if block == 0 || n % block != 0 {
-        return Err(FireError::BadLength { len: n, block });
+    let mut fire = Fire::new(params, x.len());
+    fire.run(obj, x, callback)
+}
+
+/// Everything a FIRE run carries from one step to the next besides `x` and the
+/// objective: the velocities, the adaptive time step and mixing, the counters. Taken
+/// between two steps ([`Fire::state`]) and given back ([`Fire::resume`]), it continues the
+/// run bitwise where it was, provided the objective evaluates `x` to the same forces
+/// (for disks: the neighbour list restored as it was).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FireState {
+    /// Position updates taken.
+    pub steps: u64,
+    /// Velocities (same length as `x`).
+    pub v: Vec<f64>,
+    /// Current time step.
+    pub dt: f64,
+    /// Current upper time step (moves with [`FireParams::adaptive_dt_max`]).
+    pub dt_max: f64,
+    /// Current mixing parameter.
+    pub alpha: f64,
+    /// Consecutive downhill steps.
+    pub n_pos: u32,
+    /// Consecutive uphill steps.
+    pub n_neg: u32,
+    /// Uphill steps so far (the report's count).
+    pub uphill_steps: u64,
+    /// Capped block moves so far (the report's count).
+    pub capped_moves: u64,
+}
+
+/// A FIRE run that can pause and continue: [`run`](Self::run) until the callback breaks,
+/// keep [`state`](Self::state) (e.g. in a checkpoint file), and later
+/// [`resume`](Self::resume) from it and `run` again, to the bits of one uninterrupted
+/// [`minimize_with`]. Between the calls `x` must not change.
+pub struct Fire<'p> {
+    params: &'p FireParams,
+    st: FireState,
+    f: Vec<f64>,
+}
+
+impl<'p> Fire<'p> {
+    /// A run from rest over `n` coordinates. The parameters are checked by
+    /// [`run`](Self::run).
+    pub fn new(params: &'p FireParams, n: usize) -> Self {
+        Fire {
+            params,
+            st: FireState {
+                steps: 0,
+                v: vec![0.0; n],
+                dt: params.dt_start,
+                dt_max: params.dt_max,
+                alpha: params.alpha_start,
+                n_pos: 0,
+                n_neg: 0,
+                uphill_steps: 0,
+                capped_moves: 0,
+            },
+            f: vec![0.0; n],
+        }
     }
-    let layout = Layout::new(n, block);
-    let mut v = vec![0.0; n];
-    let mut f = vec![0.0; n];
-    let mut partials = vec![Sums::default(); layout.n_chunks];
-    let cap = params.max_displacement.unwrap_or(f64::INFINITY);
 
-    let mut dt = params.dt_start;
-    let mut dt_max = params.dt_max;
-    let mut alpha = params.alpha_start;
-    let mut n_pos: u32 = 0;
-    let mut n_neg: u32 = 0;
-    let mut steps: u64 = 0;
-    let mut uphill_steps: u64 = 0;
-    let mut capped_moves: u64 = 0;
+    /// The run a [`FireState`] was taken from, to continue it. The state must come from
+    /// a run of these parameters; a state that cannot (wrong length, a non-finite or
+    /// non-positive step, a mixing outside [0, 1]) is refused with
+    /// [`FireError::InvalidParams`] naming the field.
+    pub fn resume(params: &'p FireParams, state: FireState) -> Result<Self, FireError> {
+        let bad = |name: &'static str, reason: String| FireError::InvalidParams { name, reason };
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !pos(state.dt) || !pos(state.dt_max) {
+            return Err(bad(
+                "state.dt",
+                format!(
+                    "dt = {} and dt_max = {} must be finite and > 0 (a damaged checkpoint?)",
+                    state.dt, state.dt_max
+                ),
+            ));
+        }
+        if !(0.0..=1.0).contains(&state.alpha) {
+            return Err(bad(
+                "state.alpha",
+                format!("alpha = {} must be in [0, 1]", state.alpha),
+            ));
+        }
+        if state.v.iter().any(|v| !v.is_finite()) {
+            return Err(bad("state.v", "velocities must be finite".into()));
+        }
+        let n = state.v.len();
+        Ok(Fire {
+            params,
+            st: state,
+            f: vec![0.0; n],
+        })
+    }
 
-    loop {
-        let energy = obj.evaluate(x, &mut f);
-        let s = kernels::pass_a(&layout, &f, &v, &mut partials);
-        if !energy.is_finite() {
-            return Err(FireError::NonFinite {
-                step: steps,
-                what: "energy",
-                energy,
+    /// The state between two steps, to keep for a later [`resume`](Self::resume).
+    pub fn state(&self) -> &FireState {
+        &self.st
+    }
+
+    /// Minimise from `x` (updated in place) as [`minimize_with`] does, continuing from
+    /// this run's state. When the callback breaks, the result is [`FireError::Stopped`]
+    /// and the state is that of the evaluated `x`, before its step: calling `run` again
+    /// (or resuming from [`state`](Self::state)) re-evaluates `x` and goes on as if
+    /// nothing had happened.
+    pub fn run<O, C>(
+        &mut self,
+        obj: &mut O,
+        x: &mut [f64],
+        mut callback: C,
+    ) -> Result<FireReport, FireError>
+    where
+        O: Objective + ?Sized,
+        C: FnMut(&StepInfo) -> ControlFlow<()>,
+    {
+        let params = self.params;
+        params.validate()?;
+        let block = obj.block();
+        let n = x.len();
+        if block == 0 || n % block != 0 {
+            return Err(FireError::BadLength { len: n, block });
+        }
+        if self.st.v.len() != n {
+            return Err(FireError::InvalidParams {
+                name: "state.v",
+                reason: format!(
+                    "the run's state holds {} velocities, x has {n} coordinates (a state of another configuration?)",
+                    self.st.v.len()
+                ),
             });
         }
-        // A NaN or inf in any component makes the sum of squares non-finite.
-        if !s.f2.is_finite() {
-            return Err(FireError::NonFinite {
-                step: steps,
-                what: "forces",
-                energy,
-            });
-        }
-        let f_max = s.fmax2.sqrt();
-        let converged = f_max < params.f_tol;
-        // A copy of the run's state now (`move`: the counters change below).
-        let report = move |converged| FireReport {
-            converged,
+        let layout = Layout::new(n, block);
+        let mut partials = vec![Sums::default(); layout.n_chunks];
+        let cap = params.max_displacement.unwrap_or(f64::INFINITY);
+        let f = &mut self.f;
+        let FireState {
             steps,
-            evaluations: steps + 1,
-            energy,
-            f_max,
-            dt_final: dt,
+            v,
+            dt,
+            dt_max,
+            alpha,
+            n_pos,
+            n_neg,
             uphill_steps,
             capped_moves,
-        };
-        let info = StepInfo {
-            step: steps,
-            energy,
-            f_max,
-            power: s.p,
-            dt,
-            alpha,
-        };
-        let flow = callback(&info);
-        if converged {
-            return Ok(report(true));
-        }
-        if flow.is_break() {
-            return Err(FireError::Stopped {
-                steps,
-                f_max,
-                report: Box::new(report(false)),
-            });
-        }
-        if steps >= params.max_steps {
-            return Err(FireError::NotConverged {
-                steps,
-                f_max,
-                energy,
-                f_tol: params.f_tol,
-                report: Box::new(report(false)),
-            });
-        }
+        } = &mut self.st;
 
-        if let Some(a) = params.adaptive_dt_max {
-            if steps % a.every == 0 {
-                if let Some(lam) = obj.curvature_bound(x).filter(|l| !l.is_nan()) {
-                    let stable = if lam > 0.0 {
-                        2.0 / lam.sqrt()
-                    } else {
-                        f64::INFINITY
-                    };
-                    dt_max = (a.fraction * stable).clamp(params.dt_max, a.ceiling);
-                    dt = dt.min(dt_max);
-                }
-            }
-        }
-        // FIRE 2.0 control (Guénolé et al. 2020, Algorithm 2). `i` is the 1-based step.
-        let i = steps + 1;
-        let (keep_v, c_corr) = if s.p > 0.0 {
-            n_pos += 1;
-            n_neg = 0;
-            if n_pos > params.n_delay {
-                dt = (dt * params.f_inc).min(dt_max);
-                alpha *= params.f_alpha;
-            }
-            (1.0, 0.0)
-        } else {
-            n_pos = 0;
-            n_neg += 1;
-            uphill_steps += 1;
-            if n_neg > params.n_neg_max {
-                return Err(FireError::Stalled {
-                    uphill: n_neg,
-                    steps,
-                    f_max,
-                    report: Box::new(FireReport {
-                        uphill_steps,
-                        ..report(false)
-                    }),
+        loop {
+            let energy = obj.evaluate(x, f);
+            let s = kernels::pass_a(&layout, f, v, &mut partials);
+            if !energy.is_finite() {
+                return Err(FireError::NonFinite {
+                    step: *steps,
+                    what: "energy",
+                    energy,
                 });
             }
-            if !(params.initial_delay && i < u64::from(params.n_delay)) {
-                if dt * params.f_dec >= params.dt_min {
-                    dt *= params.f_dec;
-                }
-                alpha = params.alpha_start;
+            // A NaN or inf in any component makes the sum of squares non-finite.
+            if !s.f2.is_finite() {
+                return Err(FireError::NonFinite {
+                    step: *steps,
+                    what: "forces",
+                    energy,
+                });
             }
-            let c = if params.uphill_correction {
-                -0.5 * dt
+            let f_max = s.fmax2.sqrt();
+            let converged = f_max < params.f_tol;
+            // A copy of the run's state now (the counters change below).
+            let (steps_now, dt_now, up_now, cap_now) = (*steps, *dt, *uphill_steps, *capped_moves);
+            let report = move |converged| FireReport {
+                converged,
+                steps: steps_now,
+                evaluations: steps_now + 1,
+                energy,
+                f_max,
+                dt_final: dt_now,
+                uphill_steps: up_now,
+                capped_moves: cap_now,
+            };
+            let info = StepInfo {
+                step: *steps,
+                energy,
+                f_max,
+                power: s.p,
+                dt: *dt,
+                alpha: *alpha,
+            };
+            let flow = callback(&info);
+            if converged {
+                return Ok(report(true));
+            }
+            if flow.is_break() {
+                return Err(FireError::Stopped {
+                    steps: *steps,
+                    f_max,
+                    report: Box::new(report(false)),
+                });
+            }
+            if *steps >= params.max_steps {
+                return Err(FireError::NotConverged {
+                    steps: *steps,
+                    f_max,
+                    energy,
+                    f_tol: params.f_tol,
+                    report: Box::new(report(false)),
+                });
+            }
+
+            if let Some(a) = params.adaptive_dt_max {
+                if *steps % a.every == 0 {
+                    if let Some(lam) = obj.curvature_bound(x).filter(|l| !l.is_nan()) {
+                        let stable = if lam > 0.0 {
+                            2.0 / lam.sqrt()
+                        } else {
+                            f64::INFINITY
+                        };
+                        *dt_max = (a.fraction * stable).clamp(params.dt_max, a.ceiling);
+                        *dt = dt.min(*dt_max);
+                    }
+                }
+            }
+            // FIRE 2.0 control (Guénolé et al. 2020, Algorithm 2). `i` is the 1-based step.
+            let i = *steps + 1;
+            let (keep_v, c_corr) = if s.p > 0.0 {
+                *n_pos += 1;
+                *n_neg = 0;
+                if *n_pos > params.n_delay {
+                    *dt = (*dt * params.f_inc).min(*dt_max);
+                    *alpha *= params.f_alpha;
+                }
+                (1.0, 0.0)
+            } else {
+                *n_pos = 0;
+                *n_neg += 1;
+                *uphill_steps += 1;
+                if *n_neg > params.n_neg_max {
+                    return Err(FireError::Stalled {
+                        uphill: *n_neg,
+                        steps: *steps,
+                        f_max,
+                        report: Box::new(FireReport {
+                            uphill_steps: *uphill_steps,
+                            ..report(false)
+                        }),
+                    });
+                }
+                if !(params.initial_delay && i < u64::from(params.n_delay)) {
+                    if *dt * params.f_dec >= params.dt_min {
+                        *dt *= params.f_dec;
+                    }
+                    *alpha = params.alpha_start;
+                }
+                let c = if params.uphill_correction {
+                    -0.5 * *dt
+                } else {
+                    0.0
+                };
+                (0.0, c)
+            };
+            // v' = keep_v·v + dt F, with |v'|² from the pass-A sums (no extra pass);
+            // mixing v'' = (1−α) v' + α |v'| F/|F| = c_v v + c_f F.
+            let vp2 = keep_v * (s.v2 + 2.0 * *dt * s.p) + *dt * *dt * s.f2;
+            let beta = if s.f2 > 0.0 {
+                *alpha * (vp2.max(0.0) / s.f2).sqrt()
             } else {
                 0.0
             };
-            (0.0, c)
-        };
-        // v' = keep_v·v + dt F, with |v'|² from the pass-A sums (no extra pass);
-        // mixing v'' = (1−α) v' + α |v'| F/|F| = c_v v + c_f F.
-        let vp2 = keep_v * (s.v2 + 2.0 * dt * s.p) + dt * dt * s.f2;
-        let beta = if s.f2 > 0.0 {
-            alpha * (vp2.max(0.0) / s.f2).sqrt()
-        } else {
-            0.0
-        };
-        let u = Update {
-            c_v: (1.0 - alpha) * keep_v,
-            c_f: (1.0 - alpha) * dt + beta,
-            dt,
-            c_corr,
-            cap,
-        };
-        capped_moves += kernels::pass_b(&layout, x, &mut v, &f, &u);
-        steps += 1;
-        obj.moved(x);
+            let u = Update {
+                c_v: (1.0 - *alpha) * keep_v,
+                c_f: (1.0 - *alpha) * *dt + beta,
+                dt: *dt,
+                c_corr,
+                cap,
+            };
+            *capped_moves += kernels::pass_b(&layout, x, v, f, &u);
+            *steps += 1;
+            obj.moved(x);
+        }
     }
 }

@@ -13,7 +13,8 @@
 use std::ops::ControlFlow;
 
 use amorph_fire::{
-    AdaptiveDtMax, FireError, FireParams, FireReport, Objective, StepInfo, minimize, minimize_with,
+    AdaptiveDtMax, Fire, FireError, FireParams, FireReport, FireState, Objective, StepInfo,
+    minimize, minimize_with,
 };
 use proptest::prelude::*;
 
@@ -788,4 +789,160 @@ fn parameters_without_the_adaptive_step_serialise_as_before() {
     };
     let back: FireParams = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
     assert_eq!(back, with);
+}
+
+// ---------------------------------------------------------------- pause and resume
+
+/// A run paused every 37 steps, its state serialised and a new run resumed from it each
+/// time, ends bitwise where the uninterrupted run does, on every path of the loop
+/// (restarts, capped moves, the adaptive step): the state carries everything.
+#[test]
+fn a_run_resumed_from_its_state_is_the_uninterrupted_run() {
+    let n = 40_000;
+    let start: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1.5).collect();
+    let a: Vec<f64> = (0..n / 2)
+        .map(|k| 1.0 + (k as f64 * 0.11).cos().abs() * 50.0)
+        .collect();
+    for adaptive in [
+        None,
+        Some(AdaptiveDtMax {
+            fraction: 0.5,
+            ceiling: 0.05,
+            every: 10,
+        }),
+    ] {
+        let p = FireParams {
+            dt_start: 0.002,
+            dt_max: 0.02,
+            max_steps: 400,
+            max_displacement: Some(0.01),
+            adaptive_dt_max: adaptive,
+            ..FireParams::default()
+        };
+        let obj = || KnownQuartic(QuarticField { a: a.clone() });
+        let mut x0 = start.clone();
+        let whole = minimize(&mut obj(), &mut x0, &p).unwrap_err();
+        let whole = whole.report().unwrap().clone();
+        assert!(
+            whole.uphill_steps > 1 && whole.capped_moves > 0,
+            "{whole:?}"
+        );
+
+        let mut x = start.clone();
+        let mut state: Option<FireState> = None;
+        let mut pauses = 0;
+        let last = loop {
+            let mut fire = match state.take() {
+                None => Fire::new(&p, n),
+                Some(s) => {
+                    // through its binary form, as a checkpoint file holds it (CBOR keeps
+                    // every bit of a float; serde_json's default parser does not)
+                    let mut bytes = Vec::new();
+                    ciborium::into_writer(&s, &mut bytes).unwrap();
+                    Fire::resume(&p, ciborium::from_reader(&bytes[..]).unwrap()).unwrap()
+                }
+            };
+            let mut seen = 0;
+            let r = fire.run(&mut obj(), &mut x, |_| {
+                seen += 1;
+                if seen > 37 {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            });
+            match r {
+                Err(FireError::Stopped { .. }) => {
+                    pauses += 1;
+                    state = Some(fire.state().clone());
+                }
+                other => break other,
+            }
+        };
+        assert!(pauses >= 10, "{pauses} pauses");
+        let last = last.unwrap_err();
+        assert_eq!(last.report().unwrap(), &whole, "adaptive {adaptive:?}");
+        assert!(
+            x.iter().zip(&x0).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "x differs"
+        );
+    }
+}
+
+/// [`QuarticField`] with a curvature bound, so that the adaptive step takes part.
+struct KnownQuartic(QuarticField);
+
+impl Objective for KnownQuartic {
+    fn block(&self) -> usize {
+        2
+    }
+    fn evaluate(&mut self, x: &[f64], f: &mut [f64]) -> f64 {
+        self.0.evaluate(x, f)
+    }
+    fn curvature_bound(&mut self, x: &[f64]) -> Option<f64> {
+        // a crude bound that moves with x: 3 a r² + 1 at the largest block
+        let m = x
+            .chunks_exact(2)
+            .zip(&self.0.a)
+            .map(|(b, &a)| 3.0 * a * (b[0] * b[0] + 3.0 * b[1] * b[1]) * 3.0 + 1.0)
+            .fold(0.0, f64::max);
+        Some(m)
+    }
+}
+
+/// A state that cannot belong to a run is refused with the field it got wrong.
+#[test]
+fn a_damaged_state_is_refused_naming_the_field() {
+    let p = bowl_params();
+    let good = Fire::new(&p, 4).state().clone();
+    for (state, field) in [
+        (
+            FireState {
+                dt: f64::NAN,
+                ..good.clone()
+            },
+            "state.dt",
+        ),
+        (
+            FireState {
+                dt_max: 0.0,
+                ..good.clone()
+            },
+            "state.dt",
+        ),
+        (
+            FireState {
+                alpha: 1.5,
+                ..good.clone()
+            },
+            "state.alpha",
+        ),
+        (
+            FireState {
+                v: vec![0.0, f64::INFINITY, 0.0, 0.0],
+                ..good.clone()
+            },
+            "state.v",
+        ),
+    ] {
+        match Fire::resume(&p, state) {
+            Err(FireError::InvalidParams { name, .. }) => assert_eq!(name, field),
+            other => panic!("{field}: {:?}", other.err()),
+        }
+    }
+    // a state of 4 coordinates does not run on 6
+    let mut fire = Fire::resume(&p, good).unwrap();
+    let e = fire.run(&mut Bowl::anisotropic(6, 2), &mut [0.0; 6], |_| {
+        ControlFlow::Continue(())
+    });
+    assert!(
+        matches!(
+            e,
+            Err(FireError::InvalidParams {
+                name: "state.v",
+                ..
+            })
+        ),
+        "{e:?}"
+    );
 }
