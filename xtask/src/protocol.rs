@@ -651,7 +651,11 @@ fn parse_runs(text: &str) -> anyhow::Result<Vec<RunRow>> {
         };
         let u = |k: usize| -> anyhow::Result<u64> {
             f[k].parse::<u64>().with_context(|| {
-                format!("line {lineno}, field {} = {:?}: not a whole number", k + 1, f[k])
+                format!(
+                    "line {lineno}, field {} = {:?}: not a whole number",
+                    k + 1,
+                    f[k]
+                )
             })
         };
         rows.push(RunRow {
@@ -929,7 +933,10 @@ mod tests {
     fn an_empty_seed_range_is_an_error_that_names_the_fix() {
         // `--seeds 1 --seed-from 2` ran nothing and printed an empty table
         let e = check_seed_range(2, 1).unwrap_err().to_string();
-        assert!(e.contains("--seed-from 2") && e.contains("--seeds 1"), "{e}");
+        assert!(
+            e.contains("--seed-from 2") && e.contains("--seeds 1"),
+            "{e}"
+        );
         assert!(check_seed_range(0, 3).is_err());
         assert!(check_seed_range(3, 3).is_ok());
         assert!(check_seed_range(1, 6).is_ok());
@@ -970,7 +977,12 @@ mod tests {
         let back = parse_runs(&text).unwrap();
         assert_eq!(format!("{rows:?}"), format!("{back:?}"));
         // the wrong file, a short line and a bad number are errors that say where
-        assert!(parse_runs("a,b\n").unwrap_err().to_string().contains("first line"));
+        assert!(
+            parse_runs("a,b\n")
+                .unwrap_err()
+                .to_string()
+                .contains("first line")
+        );
         let short = format!("{RUNS_HEADER}\nfire,1,0.05\n");
         assert!(format!("{:#}", parse_runs(&short).unwrap_err()).contains("line 2: 3 fields"));
         let bad = text.replacen("0.1631521931646821", "x", 1);

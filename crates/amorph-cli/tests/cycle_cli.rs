@@ -266,6 +266,87 @@ fn a_damped_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
     );
 }
 
+/// FIRE relaxations run for hours at N = 10⁶, so they are snapshotted too: a FIRE run
+/// killed inside a relaxation (kill -9) resumes from its snapshot to the same
+/// results.json.
+#[test]
+fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
+    let d = scratch("killed-fire");
+    let args = [
+        "cycle",
+        "--n",
+        "1500",
+        "--pressure",
+        "0.41",
+        "--inflation",
+        "0.25",
+        "-q",
+        "-o",
+    ];
+    let full = d.join("full");
+    let out = amorph(&[&args[..], &[full.to_str().unwrap()]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let steps = {
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(full.join("results.json")).unwrap()).unwrap();
+        v["rows"][0]["fire_steps"][0].as_u64().unwrap()
+    };
+    assert!(
+        steps > 5000,
+        "the inflation relaxed in {steps} FIRE steps: too few to kill inside"
+    );
+
+    let killed = d.join("killed");
+    let partial = killed.join("checkpoints/eps-0.2500-inflated.partial.cbor");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(args)
+        .arg(&killed)
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !partial.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before its first snapshot"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !killed.join("checkpoints/eps-0.2500-inflated.cbor").exists() && partial.exists(),
+        "the kill did not land inside the inflation's relaxation"
+    );
+
+    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(&args[..args.len() - 2])
+        .args(["-o", killed.to_str().unwrap(), "--resume"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("resuming its FIRE relaxation at step"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(full.join("results.json")).unwrap(),
+        std::fs::read(killed.join("results.json")).unwrap(),
+        "the resumed run's results.json differs from the uninterrupted run's"
+    );
+    assert!(
+        !partial.exists(),
+        "the partial checkpoint outlived its stage"
+    );
+}
+
 #[test]
 fn a_cycle_relaxed_by_lbfgs_says_so_and_counts_its_evaluations() {
     let d = scratch("lbfgs");

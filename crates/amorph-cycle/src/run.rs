@@ -8,6 +8,7 @@ use amorph_contact::{Config, Observables, observe};
 use amorph_continuum::FitOptions;
 use amorph_dynamics::DemSnapshot;
 use amorph_dynamics::{InertialParams, damped_md};
+use amorph_packing::FireSnapshot;
 use amorph_packing::{
     Dynamics, FireParams, PackParams, Packing, Progress, RelaxReport, SnapshotStore, pack,
     relax_dynamics_resumable,
@@ -225,14 +226,15 @@ struct Checkpoint {
 const PARTIAL_KIND: &str = "amorph-partial-stage";
 const PARTIAL_VERSION: u32 = 1;
 
-/// Default wall seconds between snapshots of a damped relaxation
+/// Default wall seconds between snapshots of a damped or FIRE relaxation
 /// (`AMORPH_SNAPSHOT_SECS` overrides it).
 pub const SNAPSHOT_SECS: f64 = 300.0;
 
-/// A stage interrupted inside a damped relaxation (`checkpoints/STAGE.partial.cbor`):
-/// where in the stage's radius path it was, what it had done before, the input of the
-/// relaxation under way and the dynamics' last snapshot. Removed when the stage is
-/// checkpointed.
+/// A stage interrupted inside a damped or FIRE relaxation
+/// (`checkpoints/STAGE.partial.cbor`): where in the stage's radius path it was, what it
+/// had done before, the input of the relaxation under way and the last snapshot of the
+/// dynamics (`dem`) or of FIRE (`fire`). Removed when the stage is checkpointed. (Files
+/// written before FIRE was snapshotted have `dem` alone, and read as such.)
 #[derive(Serialize, Deserialize)]
 struct Partial {
     magic: String,
@@ -247,10 +249,23 @@ struct Partial {
     relax: Vec<RelaxReport>,
     work: f64,
     tally: Option<Vec<[f64; 2]>>,
-    dem: DemSnapshot,
+    dem: Option<DemSnapshot>,
+    #[serde(default)]
+    fire: Option<FireSnapshot>,
 }
 
-/// Seconds between snapshots of a damped relaxation: `AMORPH_SNAPSHOT_SECS` or
+impl Partial {
+    /// The step the snapshot was taken at.
+    fn step(&self) -> u64 {
+        self.dem
+            .as_ref()
+            .map(|d| d.step)
+            .or(self.fire.as_ref().map(|f| f.fire.steps))
+            .unwrap_or(0)
+    }
+}
+
+/// Seconds between snapshots of a long relaxation: `AMORPH_SNAPSHOT_SECS` or
 /// [`SNAPSHOT_SECS`].
 fn snapshot_secs() -> Result<f64, CycleError> {
     match std::env::var("AMORPH_SNAPSHOT_SECS") {
@@ -258,7 +273,7 @@ fn snapshot_secs() -> Result<f64, CycleError> {
         Ok(v) => match v.trim().parse::<f64>() {
             Ok(x) if x >= 0.0 && x.is_finite() => Ok(x),
             _ => Err(CycleError::BadParameter(format!(
-                "AMORPH_SNAPSHOT_SECS = {v:?}: give the seconds between snapshots of a damped relaxation as a number ≥ 0 (default {SNAPSHOT_SECS})"
+                "AMORPH_SNAPSHOT_SECS = {v:?}: give the seconds between snapshots of a damped or FIRE relaxation as a number ≥ 0 (default {SNAPSHOT_SECS})"
             ))),
         },
     }
@@ -270,6 +285,7 @@ struct StageStore<'a> {
     path: PathBuf,
     every_secs: f64,
     resume: Option<DemSnapshot>,
+    resume_fire: Option<FireSnapshot>,
     params: &'a CycleParams,
     stage: &'a str,
     substep: usize,
@@ -285,6 +301,24 @@ impl SnapshotStore for StageStore<'_> {
     }
 
     fn save(&mut self, snapshot: &DemSnapshot) -> Result<(), String> {
+        self.write(Some(snapshot.clone()), None)
+    }
+
+    fn take_fire(&mut self) -> Option<FireSnapshot> {
+        self.resume_fire.take()
+    }
+
+    fn save_fire(&mut self, snapshot: &FireSnapshot) -> Result<(), String> {
+        self.write(None, Some(snapshot.clone()))
+    }
+
+    fn every_secs(&self) -> f64 {
+        self.every_secs
+    }
+}
+
+impl StageStore<'_> {
+    fn write(&self, dem: Option<DemSnapshot>, fire: Option<FireSnapshot>) -> Result<(), String> {
         let p = Partial {
             magic: PARTIAL_KIND.into(),
             format_version: PARTIAL_VERSION,
@@ -295,13 +329,10 @@ impl SnapshotStore for StageStore<'_> {
             relax: self.relax.to_vec(),
             work: self.work,
             tally: self.tally.clone(),
-            dem: snapshot.clone(),
+            dem,
+            fire,
         };
         io::write_cbor_atomic(&self.path, &p).map_err(|e| e.to_string())
-    }
-
-    fn every_secs(&self) -> f64 {
-        self.every_secs
     }
 }
 
@@ -340,8 +371,9 @@ impl Ctx<'_, '_> {
         }
         same_run(&p.params, self.params, false, &path)?;
         let _ = (self.events)(&CycleEvent::Note(&format!(
-            "stage {stage}: resuming its damped relaxation at step {} of radius change {}",
-            p.dem.step,
+            "stage {stage}: resuming its {} relaxation at step {} of radius change {}",
+            if p.fire.is_some() { "FIRE" } else { "damped" },
+            p.step(),
             p.substep + 1
         )));
         Ok(Some(p))
@@ -428,9 +460,10 @@ impl Ctx<'_, '_> {
         let mut reports = Vec::new();
         let mut work = 0.0;
         let mut tally: Option<Vec<[f64; 2]>> = None;
-        let damped = matches!(self.params.dynamics, Dynamics::Dem(_));
-        let every_secs = if damped { snapshot_secs()? } else { 0.0 };
-        let mut partial = if damped {
+        // L-BFGS is not snapshotted: its relaxations are a stage's unit of resumption
+        let snapshotted = matches!(self.params.dynamics, Dynamics::Dem(_) | Dynamics::Fire);
+        let every_secs = if snapshotted { snapshot_secs()? } else { 0.0 };
+        let mut partial = if snapshotted {
             self.load_partial(stage)?
         } else {
             None
@@ -442,11 +475,12 @@ impl Ctx<'_, '_> {
             tally = p.tally.clone();
         }
         for (k, &r_in) in r_in_path.iter().enumerate().skip(first) {
-            let mut resume = None;
+            let (mut resume, mut resume_fire) = (None, None);
             if let Some(p) = partial.take() {
                 // the radius change (and any inertial stage) of this step was done
                 *cfg = p.config;
-                resume = Some(p.dem);
+                resume = p.dem;
+                resume_fire = p.fire;
             } else {
                 let before = energy_of(cfg, self.params)?.energy;
                 cfg.r_in = r_in;
@@ -468,11 +502,12 @@ impl Ctx<'_, '_> {
             } else {
                 stage.to_string()
             };
-            let input = if damped { Some(cfg.clone()) } else { None };
+            let input = if snapshotted { Some(cfg.clone()) } else { None };
             let mut store = input.as_ref().map(|config| StageStore {
                 path: self.partial_path(stage),
                 every_secs,
                 resume: resume.take(),
+                resume_fire: resume_fire.take(),
                 params: self.params,
                 stage,
                 substep: k,

@@ -7,7 +7,7 @@ use amorph_fire::FireParams;
 use serde::{Deserialize, Serialize};
 
 use crate::PackingError;
-use crate::relax::{Progress, RelaxReport, relax_with};
+use crate::relax::{FireSnapshot, FireSnapshots, Progress, RelaxReport, relax_with};
 
 /// How a configuration is brought to mechanical equilibrium (F_max < f_tol).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -106,22 +106,29 @@ pub fn relax_dynamics(
     relax_dynamics_resumable(cfg, contact, fire, dynamics, stage, None, progress)
 }
 
-/// Where a long damped relaxation keeps its [`DemSnapshot`]s, so that an interrupted
-/// one continues where it was (a damped relaxation at N = 80,000 can run for hours).
-/// FIRE needs none: its relaxations are short, and a stage is the unit of resumption.
+/// Where a long relaxation keeps its snapshots, so that an interrupted one continues
+/// where it was: a damped relaxation at N = 80,000 runs for hours, and so does FIRE at
+/// N = 10⁶. Damped dynamics keep [`DemSnapshot`]s, FIRE [`FireSnapshot`]s (a damped
+/// relaxation that hands off to FIRE snapshots its damped part only: the FIRE tail
+/// reruns from the damped end state).
 pub trait SnapshotStore {
-    /// The last snapshot of an interrupted relaxation of the same input, if any.
+    /// The last snapshot of an interrupted damped relaxation of the same input, if any.
     fn take(&mut self) -> Option<DemSnapshot>;
     /// Keep `snapshot` (replacing the last one); an error stops the relaxation.
     fn save(&mut self, snapshot: &DemSnapshot) -> Result<(), String>;
+    /// The last snapshot of an interrupted FIRE relaxation of the same input, if any.
+    fn take_fire(&mut self) -> Option<FireSnapshot>;
+    /// Keep a FIRE `snapshot` (replacing the last one); an error stops the relaxation.
+    fn save_fire(&mut self, snapshot: &FireSnapshot) -> Result<(), String>;
     /// Wall seconds between snapshots.
     fn every_secs(&self) -> f64;
 }
 
-/// [`relax_dynamics`], with the damped part's state kept in `store` as it goes and
-/// resumed from it: the result is bitwise that of one uninterrupted relaxation of the
-/// same input (the damped dynamics continue from the snapshot, FIRE's hand-off
-/// reruns from the damped end state). Without a store, [`relax_dynamics`].
+/// [`relax_dynamics`], with the state of a damped or a FIRE relaxation kept in `store` as
+/// it goes and resumed from it: the result is bitwise that of one uninterrupted
+/// relaxation of the same input (the damped dynamics or FIRE continue from the snapshot;
+/// FIRE's hand-off after damped dynamics reruns from the damped end state). L-BFGS is
+/// not snapshotted. Without a store, [`relax_dynamics`].
 pub fn relax_dynamics_resumable(
     cfg: &mut Config,
     contact: ContactParams,
@@ -156,7 +163,29 @@ fn relax_dynamics_ordered(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
     let d = match dynamics {
-        Dynamics::Fire => return Ok((relax_with(cfg, contact, fire, stage, progress)?, None)),
+        Dynamics::Fire => {
+            let Some(st) = store else {
+                return Ok((relax_with(cfg, contact, fire, stage, progress)?, None));
+            };
+            let mut ff = amorph_contact::ForceField::new(cfg, contact)?;
+            let resume = st.take_fire();
+            let every_secs = st.every_secs();
+            let mut save = |s: &FireSnapshot| st.save_fire(s);
+            let snaps = FireSnapshots {
+                resume,
+                every_secs,
+                save: &mut save,
+            };
+            let rep = crate::relax::relax_field_resumable(
+                &mut ff,
+                cfg,
+                fire,
+                stage,
+                Some(snaps),
+                progress,
+            )?;
+            return Ok((rep, None));
+        }
         Dynamics::Lbfgs(l) => {
             return Ok((
                 crate::relax::relax_lbfgs(cfg, contact, fire, l, stage, progress)?,

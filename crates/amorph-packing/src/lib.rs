@@ -36,15 +36,17 @@ mod relax;
 mod search;
 
 pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, Observables};
-pub use amorph_dynamics::{DemParams, DemReport, ForceMeasure, InertialParams, MdReport};
-pub use amorph_fire::{FireError, FireParams, FireReport, GradientReport};
+pub use amorph_dynamics::{
+    DemParams, DemReport, DemSnapshot, ForceMeasure, InertialParams, MdReport,
+};
+pub use amorph_fire::{FireError, FireParams, FireReport, FireState, GradientReport};
 pub use dynamics::{
     DemRelax, Dynamics, Handoff, LbfgsRelax, SnapshotStore, relax_dynamics,
     relax_dynamics_resumable,
 };
 pub use enthalpy::{MAX_ROUNDS, enthalpy};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};
-pub use relax::{Progress, RelaxReport, relax, relax_with};
+pub use relax::{FireSnapshot, Progress, RelaxReport, relax, relax_with};
 pub use search::{
     Anneal, AnnealStep, BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing,
     PressureSearch, PressureStep, Route, Target, bidisperse_disk_area, bidisperse_radius, pack,
@@ -77,6 +79,15 @@ pub enum PackingError {
     /// A parameter is out of range.
     #[error("bad packing parameter: {0}")]
     BadParameter(String),
+    /// A relaxation's snapshot could not be kept (disk full, directory removed): the
+    /// relaxation stops rather than run on without one.
+    #[error("{stage}: cannot keep the snapshot of the relaxation: {reason}")]
+    Snapshot {
+        /// Which stage was relaxing.
+        stage: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// The pressure search could not bracket or reach the target.
     #[error(
         "pressure search failed after {iterations} relaxations: {reason}; last P = {last_p:.6} at r_out = {last_r_out:.6} (target {target}); loosen the pressure target's tolerance `rel_tol`, or change `seed`"

@@ -3,11 +3,11 @@
 use std::ops::ControlFlow;
 use std::time::Instant;
 
-use amorph_contact::{Config, ContactParams, ForceField, Totals};
+use amorph_contact::{Config, ContactParams, DVec2, ForceField, ListState, Totals};
 use amorph_dynamics::DemReport;
 use amorph_fire::{
-    FireParams, FireReport, GradientError, GradientMethod, GradientParams, GradientReport,
-    LineSearchKind, Objective, StepInfo, minimize_gradient, minimize_with,
+    Fire, FireError, FireParams, FireReport, FireState, GradientError, GradientMethod,
+    GradientParams, GradientReport, LineSearchKind, Objective, StepInfo, minimize_gradient,
 };
 use serde::{Deserialize, Serialize};
 
@@ -108,21 +108,118 @@ pub(crate) fn relax_field(
     stage: &str,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RelaxReport, PackingError> {
+    relax_field_resumable(ff, cfg, fire, stage, None, progress)
+}
+
+/// A FIRE relaxation of disks between two steps: the positions, FIRE's state and the
+/// neighbour list's build state, so that a relaxation killed after hours (N = 10⁶)
+/// continues where it was, to the bits of the uninterrupted one.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FireSnapshot {
+    /// Central-disk radius of the relaxation.
+    pub r_in: f64,
+    /// Wall radius of the relaxation.
+    pub r_out: f64,
+    /// Positions of the mobile disks (in the order the relaxation runs them).
+    pub pos: Vec<DVec2>,
+    /// FIRE's velocities, step, mixing and counters.
+    pub fire: FireState,
+    /// The neighbour list, to be rebuilt with the same entries in the same order.
+    pub list: ListState,
+    /// Neighbour-list builds so far in this relaxation.
+    pub list_builds: usize,
+    /// Wall time so far (informational).
+    pub seconds: f64,
+}
+
+/// Where a FIRE relaxation's snapshots go, and the one it resumes from.
+pub(crate) struct FireSnapshots<'a> {
+    /// The snapshot of an interrupted relaxation of the same input, if any.
+    pub(crate) resume: Option<FireSnapshot>,
+    /// Wall seconds between snapshots (checked every 1000 steps).
+    pub(crate) every_secs: f64,
+    /// Keeps a snapshot; an error stops the relaxation.
+    pub(crate) save: &'a mut dyn FnMut(&FireSnapshot) -> Result<(), String>,
+}
+
+/// [`relax_field`], snapshotting FIRE's state into `snaps` as it goes and resuming from
+/// its snapshot. Taking a snapshot pauses FIRE between two steps and continues it from
+/// the same state (the one a resume starts from), so it changes no bit of the run.
+pub(crate) fn relax_field_resumable(
+    ff: &mut ForceField,
+    cfg: &mut Config,
+    fire: &FireParams,
+    stage: &str,
+    snaps: Option<FireSnapshots<'_>>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RelaxReport, PackingError> {
     let t0 = Instant::now();
+    let (r_in, r_out) = (cfg.r_in, cfg.r_out);
+    let (mut run, builds_before, seconds_before) = match snaps
+        .as_ref()
+        .and_then(|s| s.resume.as_ref())
+    {
+        None => (Fire::new(fire, 2 * cfg.n()), 0, 0.0),
+        Some(snap) => {
+            if snap.pos.len() != cfg.n() || snap.r_in != r_in || snap.r_out != r_out {
+                return Err(PackingError::BadParameter(format!(
+                    "{stage}: the FIRE snapshot holds {} disks at r_in = {}, r_out = {}, the relaxation {} at r_in = {r_in}, r_out = {r_out} (a snapshot of another run?); delete the partial checkpoint to redo the stage",
+                    snap.pos.len(),
+                    snap.r_in,
+                    snap.r_out,
+                    cfg.n()
+                )));
+            }
+            cfg.pos.copy_from_slice(&snap.pos);
+            ff.restore_list(&snap.list)?;
+            let run = Fire::resume(fire, snap.fire.clone()).map_err(|e| PackingError::Relax {
+                stage: stage.to_string(),
+                error: e,
+            })?;
+            (run, snap.list_builds, snap.seconds)
+        }
+    };
     let builds0 = ff.neighbour_list().builds();
     let mut obj = DiskObjective {
         ff,
         last: Totals::default(),
     };
     let x: &mut [f64] = bytemuck::cast_slice_mut(&mut cfg.pos);
-    let result = minimize_on_pool(&mut obj, x, fire, stage, progress);
-    let list_builds = obj.ff.neighbour_list().builds() - builds0;
+    let result = match snaps {
+        None => fire_on_pool(&mut obj, x, &mut run, stage, None, progress),
+        Some(FireSnapshots {
+            every_secs, save, ..
+        }) => {
+            let make = |o: &DiskObjective<'_>, x: &[f64], st: &FireState| FireSnapshot {
+                r_in,
+                r_out,
+                pos: bytemuck::cast_slice(x).to_vec(),
+                fire: st.clone(),
+                list: o
+                    .ff
+                    .neighbour_list()
+                    .state()
+                    .expect("a list exists after the first evaluation"),
+                list_builds: builds_before + o.ff.neighbour_list().builds() - builds0,
+                seconds: seconds_before + t0.elapsed().as_secs_f64(),
+            };
+            fire_on_pool(
+                &mut obj,
+                x,
+                &mut run,
+                stage,
+                Some((every_secs, &make, save)),
+                progress,
+            )
+        }
+    };
+    let list_builds = builds_before + obj.ff.neighbour_list().builds() - builds0;
     Ok(RelaxReport {
         fire: Some(result?),
         dem: None,
         lbfgs: None,
         list_builds,
-        seconds: t0.elapsed().as_secs_f64(),
+        seconds: seconds_before + t0.elapsed().as_secs_f64(),
     })
 }
 
@@ -192,48 +289,138 @@ pub(crate) fn minimize_on_pool<O: Objective + Send>(
     stage: &str,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<FireReport, PackingError> {
-    let result = if rayon::current_thread_index().is_some() {
-        // already on a pool thread: its parallel loops run without a hand-over
-        minimize_with(obj, x, fire, |s: &StepInfo| {
-            if s.step % 1000 == 0 {
-                progress(&Progress {
-                    stage,
-                    step: s.step,
-                    energy: s.energy,
-                    f_max: s.f_max,
-                });
-            }
-            ControlFlow::Continue(())
-        })
-    } else {
-        // Called from outside the pool, every parallel loop of every step would be a
-        // cross-thread hand-over (wake a worker, block this thread), several per step.
-        // Run the whole minimisation as one job on the pool instead, and report progress
-        // here (the callback need not be Send) from samples sent over a channel.
-        let (tx, rx) = std::sync::mpsc::channel::<(u64, f64, f64)>();
-        let mut out = None;
-        rayon::in_place_scope(|sc| {
-            let out = &mut out;
-            sc.spawn(move |_| {
-                *out = Some(minimize_with(obj, x, fire, |s: &StepInfo| {
-                    if s.step % 1000 == 0 {
-                        // the receiver lives until the scope ends
-                        let _ = tx.send((s.step, s.energy, s.f_max));
-                    }
-                    ControlFlow::Continue(())
-                }));
-            });
-            for (step, energy, f_max) in rx {
-                progress(&Progress {
-                    stage,
-                    step,
-                    energy,
-                    f_max,
-                });
-            }
-        });
-        out.expect("the minimisation job ran")
+    let mut run = Fire::new(fire, x.len());
+    fire_on_pool(obj, x, &mut run, stage, None, progress)
+}
+
+/// How a paused FIRE run becomes a snapshot (on the pool, beside the run), and where the
+/// snapshot goes (on the caller's thread), with the seconds between snapshots.
+type Snap<'a, O> = (
+    f64,
+    &'a (dyn Fn(&O, &[f64], &FireState) -> FireSnapshot + Sync),
+    &'a mut dyn FnMut(&FireSnapshot) -> Result<(), String>,
+);
+
+/// A message from the minimisation job to the caller's thread.
+enum Msg {
+    Progress(u64, f64, f64),
+    Snapshot(Box<FireSnapshot>),
+}
+
+/// `run` on `obj` from `x` on the rayon pool, with progress every 1000 steps and at the
+/// end, and, with `snap`, a snapshot every `snap.0` seconds (checked every 1000 steps):
+/// the run pauses between two steps, the snapshot is made and kept, and the run goes on
+/// from the same state.
+fn fire_on_pool<O: Objective + Send>(
+    obj: &mut O,
+    x: &mut [f64],
+    run: &mut Fire<'_>,
+    stage: &str,
+    snap: Option<Snap<'_, O>>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<FireReport, PackingError> {
+    let (every, make, mut save) = match snap {
+        Some((e, m, s)) => (Some(e), Some(m), Some(s)),
+        None => (None, None, None),
     };
+    // The run, pausing for snapshots; `report` gets progress samples and snapshots (and
+    // returns whether keeping the snapshot failed, which stops the run).
+    let drive = |obj: &mut O,
+                 x: &mut [f64],
+                 run: &mut Fire<'_>,
+                 report: &mut dyn FnMut(Msg) -> Result<(), String>| {
+        let mut last = std::time::Instant::now();
+        let mut printed = None;
+        // the step the run starts or continues at is not snapshotted again (with a zero
+        // interval, a pause would otherwise follow each continuation at the same step)
+        let mut held = run.state().steps;
+        loop {
+            let mut pause = false;
+            let r = run.run(obj, x, |s: &StepInfo| {
+                if s.step % 1000 == 0 {
+                    // a resumed run sees its pause step again: report it once
+                    if printed != Some(s.step) {
+                        printed = Some(s.step);
+                        let _ = report(Msg::Progress(s.step, s.energy, s.f_max));
+                    }
+                    if s.step != held && every.is_some_and(|e| last.elapsed().as_secs_f64() >= e) {
+                        pause = true;
+                        return ControlFlow::Break(());
+                    }
+                }
+                ControlFlow::Continue(())
+            });
+            match r {
+                Err(FireError::Stopped { .. }) if pause => {
+                    let m = make.expect("a pause only with snapshots");
+                    report(Msg::Snapshot(Box::new(m(obj, x, run.state()))))?;
+                    last = std::time::Instant::now();
+                    held = run.state().steps;
+                }
+                other => return Ok(other),
+            }
+        }
+    };
+    let result: Result<Result<FireReport, FireError>, String> =
+        if rayon::current_thread_index().is_some() {
+            // already on a pool thread: its parallel loops run without a hand-over
+            drive(obj, x, run, &mut |m| match m {
+                Msg::Progress(step, energy, f_max) => {
+                    progress(&Progress {
+                        stage,
+                        step,
+                        energy,
+                        f_max,
+                    });
+                    Ok(())
+                }
+                Msg::Snapshot(s) => save.as_mut().map_or(Ok(()), |f| f(&s)),
+            })
+        } else {
+            // Called from outside the pool, every parallel loop of every step would be a
+            // cross-thread hand-over (wake a worker, block this thread), several per step.
+            // Run the whole minimisation as one job on the pool instead, and report
+            // progress and keep snapshots here (the callbacks need not be Send), from
+            // messages sent over a channel; the job waits for a snapshot to be kept.
+            let (tx, rx) = std::sync::mpsc::channel::<Msg>();
+            let (ack_tx, ack_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+            let mut out = None;
+            rayon::in_place_scope(|sc| {
+                let out = &mut out;
+                sc.spawn(move |_| {
+                    *out = Some(drive(obj, x, run, &mut |m| {
+                        let is_snap = matches!(m, Msg::Snapshot(_));
+                        // the receiver lives until the scope ends
+                        let _ = tx.send(m);
+                        if is_snap {
+                            ack_rx
+                                .recv()
+                                .unwrap_or_else(|_| Err("the caller went away".into()))
+                        } else {
+                            Ok(())
+                        }
+                    }));
+                });
+                for m in rx {
+                    match m {
+                        Msg::Progress(step, energy, f_max) => progress(&Progress {
+                            stage,
+                            step,
+                            energy,
+                            f_max,
+                        }),
+                        Msg::Snapshot(s) => {
+                            let _ = ack_tx.send(save.as_mut().map_or(Ok(()), |f| f(&s)));
+                        }
+                    }
+                }
+            });
+            out.expect("the minimisation job ran")
+        };
+    let result = result.map_err(|reason| PackingError::Snapshot {
+        stage: stage.to_string(),
+        reason,
+    })?;
     match result {
         Ok(rep) => {
             progress(&Progress {

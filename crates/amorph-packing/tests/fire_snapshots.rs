@@ -1,0 +1,189 @@
+//! FIRE relaxations keep snapshots as they go (`relax_dynamics_resumable` with a
+//! `SnapshotStore`) and resume from one: taking snapshots changes no bit of the
+//! relaxation, and a relaxation resumed from any of them ends in the bits of the
+//! uninterrupted one, its report included (but the informational wall time).
+
+use amorph_packing::{
+    Config, DemSnapshot, Dynamics, FireParams, FireSnapshot, PackParams, RelaxReport,
+    SnapshotStore, Target, pack, relax_dynamics, relax_dynamics_resumable,
+};
+
+/// Keeps every FIRE snapshot it is given; resumes from `resume`.
+struct Recorder {
+    resume: Option<FireSnapshot>,
+    kept: Vec<FireSnapshot>,
+    fail: bool,
+}
+
+impl SnapshotStore for Recorder {
+    fn take(&mut self) -> Option<DemSnapshot> {
+        None
+    }
+    fn save(&mut self, _: &DemSnapshot) -> Result<(), String> {
+        unreachable!("FIRE takes no damped snapshot")
+    }
+    fn take_fire(&mut self) -> Option<FireSnapshot> {
+        self.resume.take()
+    }
+    fn save_fire(&mut self, s: &FireSnapshot) -> Result<(), String> {
+        if self.fail {
+            return Err("disk full".into());
+        }
+        self.kept.push(s.clone());
+        Ok(())
+    }
+    fn every_secs(&self) -> f64 {
+        0.0 // a snapshot at every 1000th step
+    }
+}
+
+fn start() -> (Config, amorph_packing::ContactParams) {
+    let p = PackParams {
+        n: 800,
+        seed: 4,
+        target: Target::Pressure {
+            p: 0.41,
+            rel_tol: 0.02,
+        },
+        ..PackParams::default()
+    };
+    let packing = pack(&p, &mut |_| {}).unwrap();
+    let mut cfg = packing.config;
+    cfg.r_in *= 1.15; // an inflation: a relaxation of some thousand steps
+    (cfg, p.contact)
+}
+
+fn same(a: &(Config, RelaxReport), b: &(Config, RelaxReport)) {
+    let bits = |c: &Config| {
+        c.pos
+            .iter()
+            .flat_map(|p| [p.x.to_bits(), p.y.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    assert!(bits(&a.0) == bits(&b.0), "positions differ");
+    let strip = |r: &RelaxReport| RelaxReport {
+        seconds: 0.0,
+        ..r.clone()
+    };
+    assert_eq!(strip(&a.1), strip(&b.1));
+}
+
+fn run(
+    cfg: &Config,
+    contact: amorph_packing::ContactParams,
+    store: Option<&mut Recorder>,
+) -> (Config, RelaxReport) {
+    let mut c = cfg.clone();
+    let fire = FireParams::default();
+    let (rep, tally) = match store {
+        None => relax_dynamics(&mut c, contact, &fire, &Dynamics::Fire, "t", &mut |_| {}),
+        Some(s) => relax_dynamics_resumable(
+            &mut c,
+            contact,
+            &fire,
+            &Dynamics::Fire,
+            "t",
+            Some(s),
+            &mut |_| {},
+        ),
+    }
+    .unwrap();
+    assert!(tally.is_none());
+    (c, rep)
+}
+
+#[test]
+fn a_fire_relaxation_resumed_from_any_snapshot_is_the_uninterrupted_one() {
+    let (cfg, contact) = start();
+    let whole = run(&cfg, contact, None);
+    let steps = whole.1.fire.as_ref().unwrap().steps;
+    assert!(
+        steps > 3000,
+        "a relaxation of {steps} steps takes too few snapshots"
+    );
+
+    let mut rec = Recorder {
+        resume: None,
+        kept: Vec::new(),
+        fail: false,
+    };
+    let snapped = run(&cfg, contact, Some(&mut rec));
+    same(&whole, &snapped);
+    // one at every 1000th step but the first and the converged one
+    assert_eq!(
+        rec.kept.len() as u64,
+        (steps - 1) / 1000,
+        "one snapshot per 1000 steps"
+    );
+    assert_eq!(rec.kept[0].fire.steps, 1000);
+    assert!(
+        rec.kept
+            .windows(2)
+            .all(|w| w[1].fire.steps == w[0].fire.steps + 1000)
+    );
+
+    for k in [0, rec.kept.len() / 2, rec.kept.len() - 1] {
+        let mut again = Recorder {
+            resume: Some(rec.kept[k].clone()),
+            kept: Vec::new(),
+            fail: false,
+        };
+        let resumed = run(&cfg, contact, Some(&mut again));
+        same(&whole, &resumed);
+        // it goes on snapshotting from there, the same snapshots (but the wall time)
+        let timeless = |v: &[FireSnapshot]| {
+            v.iter()
+                .map(|s| FireSnapshot {
+                    seconds: 0.0,
+                    ..s.clone()
+                })
+                .collect::<Vec<_>>()
+        };
+        assert!(
+            timeless(&again.kept) == timeless(&rec.kept[k + 1..]),
+            "the snapshots after a resume from snapshot {k} differ"
+        );
+    }
+
+    // a snapshot of another relaxation is refused by name
+    let mut other = rec.kept[0].clone();
+    other.r_in *= 1.01;
+    let mut c = cfg.clone();
+    let mut bad = Recorder {
+        resume: Some(other),
+        kept: Vec::new(),
+        fail: false,
+    };
+    let e = relax_dynamics_resumable(
+        &mut c,
+        contact,
+        &FireParams::default(),
+        &Dynamics::Fire,
+        "inflated",
+        Some(&mut bad),
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("FIRE snapshot") && e.contains("inflated"), "{e}");
+
+    // a snapshot that cannot be kept stops the relaxation with the reason
+    let mut full = Recorder {
+        resume: None,
+        kept: Vec::new(),
+        fail: true,
+    };
+    let mut c = cfg.clone();
+    let e = relax_dynamics_resumable(
+        &mut c,
+        contact,
+        &FireParams::default(),
+        &Dynamics::Fire,
+        "inflated",
+        Some(&mut full),
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("disk full") && e.contains("snapshot"), "{e}");
+}
