@@ -47,12 +47,15 @@ use std::f64::consts::PI;
 use std::time::Instant;
 
 use amorph_contact::{Config, ContactParams, DVec2, ForceField, Totals};
-use amorph_fire::Objective;
+use amorph_fire::{Fire, FireState, Objective};
 use rayon::prelude::*;
 
 use crate::PackingError;
-use crate::relax::{Progress, RelaxReport, minimize_on_pool, relax_field};
-use crate::search::{PackParams, PressureStep};
+use crate::relax::{
+    FireSnapshot, FireSnapshots, Progress, RelaxReport, fire_on_pool, relax_field,
+    relax_field_resumable,
+};
+use crate::search::{PackParams, PackSnapshot, PackStore, PressureStep};
 
 /// Most enthalpy rounds (minimisation + relaxation at fixed r_out) of one search.
 pub const MAX_ROUNDS: usize = 8;
@@ -152,69 +155,203 @@ pub(crate) fn enthalpy_search(
     search: &mut Vec<PressureStep>,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(), PackingError> {
-    let t = totals(ff, cfg);
-    let area = cfg.area();
-    let mut p = t.virial / (2.0 * area);
-    search.push(PressureStep {
-        r_out: cfg.r_out,
-        phi: cfg.phi(),
-        pressure: p,
-        fire_steps: relaxations.last().map_or(0, RelaxReport::steps),
-    });
-    if (p - target).abs() <= rel_tol * target {
-        return Ok(());
-    }
-    // the wall's share relative to the virial at the start, scaled to the target (both
-    // are proportional to the contact forces); none for an unjammed start (a second
-    // round corrects it)
-    let share = if t.virial > 0.0 {
-        wall_share(&t, cfg.r_out) / t.virial
-    } else {
-        0.0
-    };
-    let l = cfg.r_out;
-    let mut p_h = 2.0 * area * target * (1.0 + share) / (2.0 * PI * l * l);
+    enthalpy_search_resumable(
+        cfg,
+        ff,
+        params,
+        target,
+        rel_tol,
+        relaxations,
+        search,
+        None,
+        None,
+        progress,
+    )
+}
+
+/// [`enthalpy_search`], snapshotting its minimisations into `store` and resuming inside
+/// the one `resume` names (`cfg`, `relaxations` and `search` are then the snapshot's).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn enthalpy_search_resumable(
+    cfg: &mut Config,
+    ff: &mut ForceField,
+    params: &PackParams,
+    target: f64,
+    rel_tol: f64,
+    relaxations: &mut Vec<RelaxReport>,
+    search: &mut Vec<PressureStep>,
+    mut store: Option<&mut dyn PackStore>,
+    resume: Option<PackSnapshot>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(), PackingError> {
     let n = cfg.n();
-    for round in 1..=MAX_ROUNDS {
-        let t0 = Instant::now();
-        let builds0 = ff.neighbour_list().builds();
-        let stage = format!("enthalpy {round}");
-        let r_out0 = cfg.r_out;
-        let mut y: Vec<f64> = Vec::with_capacity(2 * n + 2);
-        y.extend_from_slice(bytemuck::cast_slice(&cfg.pos));
-        y.extend_from_slice(&[0.0, 0.0]);
-        let mut obj = EnthalpyObjective {
-            ff: &mut *ff,
-            r_in: cfg.r_in,
-            r_out0,
-            p_h,
-            x: vec![DVec2::ZERO; n],
-            f: vec![DVec2::ZERO; n],
-        };
-        let rep = minimize_on_pool(&mut obj, &mut y, &params.fire, &stage, progress)?;
-        let l = r_out0 + y[2 * n];
-        let lam = l / r_out0;
-        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
-        for (x, s) in cfg.pos.iter_mut().zip(s) {
-            *x = *s * lam;
+    // where a resumed search starts: its round, and whether inside the fixed-r_out part
+    let (first_round, mut p_h, mut resume) = match resume {
+        Some(snap) => {
+            let (round, fixed) = parse_stage(&snap.stage).ok_or_else(|| {
+                PackingError::BadParameter(format!(
+                    "the preparation's snapshot names the minimisation {:?}, which the enthalpy route does not have; delete the partial checkpoint to prepare again",
+                    snap.stage
+                ))
+            })?;
+            (round, snap.p_h, Some((fixed, snap)))
         }
-        cfg.r_out = l;
-        cfg.validate()?;
-        ff.move_wall(l);
-        relaxations.push(RelaxReport {
-            fire: Some(rep),
-            dem: None,
-            lbfgs: None,
-            list_builds: ff.neighbour_list().builds() - builds0,
-            seconds: t0.elapsed().as_secs_f64(),
-        });
-        let fixed = relax_field(
-            ff,
-            cfg,
-            &params.fire,
-            &format!("{stage} fixed r_out"),
-            progress,
-        )?;
+        None => {
+            let t = totals(ff, cfg);
+            let area = cfg.area();
+            let p = t.virial / (2.0 * area);
+            search.push(PressureStep {
+                r_out: cfg.r_out,
+                phi: cfg.phi(),
+                pressure: p,
+                fire_steps: relaxations.last().map_or(0, RelaxReport::steps),
+            });
+            if (p - target).abs() <= rel_tol * target {
+                return Ok(());
+            }
+            // the wall's share relative to the virial at the start, scaled to the target
+            // (both are proportional to the contact forces); none for an unjammed start (a
+            // second round corrects it)
+            let share = if t.virial > 0.0 {
+                wall_share(&t, cfg.r_out) / t.virial
+            } else {
+                0.0
+            };
+            let l = cfg.r_out;
+            (
+                1,
+                2.0 * area * target * (1.0 + share) / (2.0 * PI * l * l),
+                None,
+            )
+        }
+    };
+    let mut p = f64::NAN;
+    for round in first_round..=MAX_ROUNDS {
+        let stage = format!("enthalpy {round}");
+        let fixed_stage = format!("{stage} fixed r_out");
+        let here = resume.take();
+        if !here.as_ref().is_some_and(|(fixed, _)| *fixed) {
+            // the minimisation of this round
+            let t0 = Instant::now();
+            let r_out0 = cfg.r_out;
+            let start = cfg.clone();
+            let mut y: Vec<f64> = Vec::with_capacity(2 * n + 2);
+            y.extend_from_slice(bytemuck::cast_slice(&cfg.pos));
+            y.extend_from_slice(&[0.0, 0.0]);
+            let (mut run, builds_before, seconds_before) = match &here {
+                None => (Fire::new(&params.fire, 2 * n + 2), 0, 0.0),
+                Some((_, snap)) => {
+                    let f = &snap.fire;
+                    if f.pos.len() != n + 1 || f.r_out != r_out0 || f.r_in != cfg.r_in {
+                        return Err(PackingError::BadParameter(format!(
+                            "{stage}: the preparation's snapshot does not belong to this minimisation ({} coordinates at r_out = {}, expected {} at {r_out0}); delete the partial checkpoint to prepare again",
+                            f.pos.len(),
+                            f.r_out,
+                            n + 1
+                        )));
+                    }
+                    y.copy_from_slice(bytemuck::cast_slice(&f.pos));
+                    ff.restore_list(&f.list)?;
+                    let run = Fire::resume(&params.fire, f.fire.clone()).map_err(|e| {
+                        PackingError::Relax {
+                            stage: stage.clone(),
+                            error: e,
+                        }
+                    })?;
+                    (run, f.list_builds, f.seconds)
+                }
+            };
+            let builds0 = ff.neighbour_list().builds();
+            let mut obj = EnthalpyObjective {
+                ff: &mut *ff,
+                r_in: cfg.r_in,
+                r_out0,
+                p_h,
+                x: vec![DVec2::ZERO; n],
+                f: vec![DVec2::ZERO; n],
+            };
+            let rep = match store.as_mut() {
+                None => fire_on_pool(&mut obj, &mut y, &mut run, &stage, None, progress)?,
+                Some(st) => {
+                    let (r_in, done, found) = (cfg.r_in, relaxations.clone(), search.clone());
+                    let make =
+                        |o: &EnthalpyObjective<'_>, y: &[f64], fs: &FireState| FireSnapshot {
+                            r_in,
+                            r_out: r_out0,
+                            pos: bytemuck::cast_slice(y).to_vec(),
+                            fire: fs.clone(),
+                            list: o
+                                .ff
+                                .neighbour_list()
+                                .state()
+                                .expect("a list exists after the first evaluation"),
+                            list_builds: builds_before + o.ff.neighbour_list().builds() - builds0,
+                            seconds: seconds_before + t0.elapsed().as_secs_f64(),
+                        };
+                    let every = st.every_secs();
+                    let mut save = |f: &FireSnapshot| {
+                        st.save(&PackSnapshot {
+                            stage: stage.clone(),
+                            config: start.clone(),
+                            relaxations: done.clone(),
+                            search: found.clone(),
+                            p_h,
+                            fire: f.clone(),
+                        })
+                    };
+                    fire_on_pool(
+                        &mut obj,
+                        &mut y,
+                        &mut run,
+                        &stage,
+                        Some((every, &make, &mut save)),
+                        progress,
+                    )?
+                }
+            };
+            let l = r_out0 + y[2 * n];
+            let lam = l / r_out0;
+            let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
+            for (x, s) in cfg.pos.iter_mut().zip(s) {
+                *x = *s * lam;
+            }
+            cfg.r_out = l;
+            cfg.validate()?;
+            ff.move_wall(l);
+            relaxations.push(RelaxReport {
+                fire: Some(rep),
+                dem: None,
+                lbfgs: None,
+                list_builds: builds_before + ff.neighbour_list().builds() - builds0,
+                seconds: seconds_before + t0.elapsed().as_secs_f64(),
+            });
+        }
+        // the relaxation at the wall radius the minimisation found
+        let l = cfg.r_out;
+        let fixed = match store.as_mut() {
+            None => relax_field(ff, cfg, &params.fire, &fixed_stage, progress)?,
+            Some(st) => {
+                let start = cfg.clone();
+                let (done, found) = (relaxations.clone(), search.clone());
+                let every_secs = st.every_secs();
+                let mut save = |f: &FireSnapshot| {
+                    st.save(&PackSnapshot {
+                        stage: fixed_stage.clone(),
+                        config: start.clone(),
+                        relaxations: done.clone(),
+                        search: found.clone(),
+                        p_h,
+                        fire: f.clone(),
+                    })
+                };
+                let snaps = FireSnapshots {
+                    resume: here.and_then(|(fixed, snap)| fixed.then_some(snap.fire)),
+                    every_secs,
+                    save: &mut save,
+                };
+                relax_field_resumable(ff, cfg, &params.fire, &fixed_stage, Some(snaps), progress)?
+            }
+        };
         let steps = relaxations.last().map_or(0, RelaxReport::steps) + fixed.steps();
         relaxations.push(fixed);
         let t = totals(ff, cfg);
@@ -241,4 +378,35 @@ pub(crate) fn enthalpy_search(
         last_r_out: cfg.r_out,
         target,
     })
+}
+
+/// The round of a snapshot's stage name, and whether it is the fixed-r_out relaxation.
+fn parse_stage(stage: &str) -> Option<(usize, bool)> {
+    let rest = stage.strip_prefix("enthalpy ")?;
+    let (k, fixed) = match rest.strip_suffix(" fixed r_out") {
+        Some(k) => (k, true),
+        None => (rest, false),
+    };
+    let k: usize = k.parse().ok()?;
+    (1..=MAX_ROUNDS).contains(&k).then_some((k, fixed))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_stage;
+
+    #[test]
+    fn snapshot_stages_name_their_round_and_part() {
+        assert_eq!(parse_stage("enthalpy 1"), Some((1, false)));
+        assert_eq!(parse_stage("enthalpy 3 fixed r_out"), Some((3, true)));
+        for bad in [
+            "initial",
+            "enthalpy",
+            "enthalpy 0",
+            "enthalpy 99",
+            "enthalpy x fixed r_out",
+        ] {
+            assert_eq!(parse_stage(bad), None, "{bad}");
+        }
+    }
 }

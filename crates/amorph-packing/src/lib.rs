@@ -48,9 +48,9 @@ pub use enthalpy::{MAX_ROUNDS, enthalpy};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};
 pub use relax::{FireSnapshot, Progress, RelaxReport, relax, relax_with};
 pub use search::{
-    Anneal, AnnealStep, BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, Packing,
-    PressureSearch, PressureStep, Route, Target, bidisperse_disk_area, bidisperse_radius, pack,
-    r_out_for_phi, random_placement,
+    Anneal, AnnealStep, BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, PackSnapshot,
+    PackStore, Packing, PressureSearch, PressureStep, Route, Target, bidisperse_disk_area,
+    bidisperse_radius, pack, pack_resumable, r_out_for_phi, random_placement,
 };
 
 /// Errors of packing preparation.

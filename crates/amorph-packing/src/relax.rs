@@ -280,22 +280,9 @@ pub(crate) fn relax_lbfgs(
     Ok(out)
 }
 
-/// FIRE on `obj` from `x`, on the rayon pool, with progress about every 1000 steps and
-/// at the end; a failure is a [`PackingError::Relax`] naming `stage`.
-pub(crate) fn minimize_on_pool<O: Objective + Send>(
-    obj: &mut O,
-    x: &mut [f64],
-    fire: &FireParams,
-    stage: &str,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<FireReport, PackingError> {
-    let mut run = Fire::new(fire, x.len());
-    fire_on_pool(obj, x, &mut run, stage, None, progress)
-}
-
 /// How a paused FIRE run becomes a snapshot (on the pool, beside the run), and where the
 /// snapshot goes (on the caller's thread), with the seconds between snapshots.
-type Snap<'a, O> = (
+pub(crate) type Snap<'a, O> = (
     f64,
     &'a (dyn Fn(&O, &[f64], &FireState) -> FireSnapshot + Sync),
     &'a mut dyn FnMut(&FireSnapshot) -> Result<(), String>,
@@ -311,7 +298,7 @@ enum Msg {
 /// end, and, with `snap`, a snapshot every `snap.0` seconds (checked every 1000 steps):
 /// the run pauses between two steps, the snapshot is made and kept, and the run goes on
 /// from the same state.
-fn fire_on_pool<O: Objective + Send>(
+pub(crate) fn fire_on_pool<O: Objective + Send>(
     obj: &mut O,
     x: &mut [f64],
     run: &mut Fire<'_>,

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::PackingError;
 use crate::dynamics::{Dynamics, relax_dynamics};
-use crate::relax::{Progress, RelaxReport, relax_field};
+use crate::relax::{FireSnapshot, Progress, RelaxReport, relax_field};
 
 /// What the packing is relaxed to.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -456,24 +456,114 @@ pub fn pack(
     params: &PackParams,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Packing, PackingError> {
+    pack_resumable(params, None, progress)
+}
+
+/// Where a long preparation keeps its progress (hours at N = 10⁶), so that an
+/// interrupted one continues inside the minimisation it was in.
+pub trait PackStore {
+    /// The last snapshot of an interrupted preparation of the same parameters, if any.
+    fn take(&mut self) -> Option<PackSnapshot>;
+    /// Keep `snapshot` (replacing the last one); an error stops the preparation.
+    fn save(&mut self, snapshot: &PackSnapshot) -> Result<(), String>;
+    /// Wall seconds between snapshots.
+    fn every_secs(&self) -> f64;
+}
+
+/// A preparation interrupted inside one of its FIRE minimisations: which one, what it
+/// started from, what was done before it, and FIRE's snapshot inside it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PackSnapshot {
+    /// The minimisation under way: `initial`, `enthalpy K` or `enthalpy K fixed r_out`.
+    pub stage: String,
+    /// The configuration it started from (unused for `initial`: the placement is
+    /// redrawn from the seed).
+    pub config: Config,
+    /// The relaxations finished before it.
+    pub relaxations: Vec<RelaxReport>,
+    /// The pressure search's steps before it.
+    pub search: Vec<PressureStep>,
+    /// The enthalpy's pressure P_H of the round (enthalpy stages).
+    pub p_h: f64,
+    /// FIRE inside it. For `enthalpy K`, `pos` holds the minimisation's coordinates
+    /// (reduced positions, then the wall's coordinate and a zero) and `r_out` the wall
+    /// radius the round started from.
+    pub fire: FireSnapshot,
+}
+
+impl PackParams {
+    /// Whether [`pack_resumable`] snapshots this preparation: FIRE, from random
+    /// placement, to a fixed radius or Φ or by the enthalpy route, without annealing.
+    /// (The bracket, the stepwise compression, annealing, damped and L-BFGS
+    /// preparations are redone from the start when interrupted.)
+    pub fn snapshotted(&self) -> bool {
+        matches!(self.dynamics, Dynamics::Fire)
+            && matches!(self.route, Route::Random)
+            && self.anneal.is_none()
+            && (!matches!(self.target, Target::Pressure { .. })
+                || self.pressure_search == PressureSearch::Enthalpy)
+    }
+}
+
+/// [`pack`], keeping snapshots in `store` as it goes and resuming from its snapshot, when
+/// the preparation is [snapshotted](PackParams::snapshotted) (otherwise `store` is not
+/// used). The packing is bitwise that of one uninterrupted [`pack`].
+pub fn pack_resumable(
+    params: &PackParams,
+    store: Option<&mut dyn PackStore>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Packing, PackingError> {
     params.validate()?;
+    let mut store = store.filter(|_| params.snapshotted());
+    let mut resume = store.as_mut().and_then(|s| s.take());
     let (r1, r2) = params.radii;
     let r_out0 = params.start_r_out();
     let mut cfg = random_placement(params.n, params.radii, params.r_in, r_out0, params.seed)?;
-    let mut relaxations = vec![
-        relax_dynamics(
-            &mut cfg,
-            params.contact,
-            &params.fire,
-            &params.dynamics,
-            "initial",
-            progress,
-        )?
-        .0,
-    ];
-    // the random start moved every disk far: restore cache order once (identities are
-    // fixed from here on)
-    cfg.sort_spatially(2.0 * r1.max(r2));
+    let mut relaxations = Vec::new();
+    let mut pre_search = Vec::new();
+    let mut at_round: Option<PackSnapshot> = None;
+    match resume.take() {
+        Some(snap) if snap.stage != "initial" => {
+            // the initial relaxation and what followed were done: start from the
+            // snapshot's minimisation
+            relaxations = snap.relaxations.clone();
+            pre_search = snap.search.clone();
+            at_round = Some(snap);
+        }
+        initial => {
+            let rep = match store.as_mut() {
+                None => relax_dynamics(
+                    &mut cfg,
+                    params.contact,
+                    &params.fire,
+                    &params.dynamics,
+                    "initial",
+                    progress,
+                )?,
+                Some(st) => {
+                    let placed = cfg.clone();
+                    let mut adapter = InitialStore {
+                        store: &mut **st,
+                        resume: initial.map(|s| s.fire),
+                        placed: &placed,
+                    };
+                    crate::dynamics::relax_dynamics_resumable(
+                        &mut cfg,
+                        params.contact,
+                        &params.fire,
+                        &params.dynamics,
+                        "initial",
+                        Some(&mut adapter),
+                        progress,
+                    )?
+                }
+            };
+            relaxations.push(rep.0);
+            // the random start moved every disk far: restore cache order once
+            // (identities are fixed from here on)
+            cfg.sort_spatially(2.0 * r1.max(r2));
+        }
+    }
     let mut compression = Vec::new();
     if let Route::Compress { step, .. } = params.route {
         compress(
@@ -485,8 +575,44 @@ pub fn pack(
             progress,
         )?;
     }
-    let mut search = Vec::new();
-    meet_pressure(&mut cfg, params, &mut relaxations, &mut search, progress)?;
+    let mut search = pre_search;
+    if let (Some(snap), Target::Pressure { p, rel_tol }) = (at_round, params.target) {
+        // inside the enthalpy route
+        let st: Option<&mut dyn PackStore> = match store.as_mut() {
+            Some(s) => Some(&mut **s),
+            None => None,
+        };
+        let mut ff = ForceField::new(&snap.config, params.contact)?;
+        cfg = snap.config.clone();
+        crate::enthalpy::enthalpy_search_resumable(
+            &mut cfg,
+            &mut ff,
+            params,
+            p,
+            rel_tol,
+            &mut relaxations,
+            &mut search,
+            st,
+            Some(snap),
+            progress,
+        )?;
+    } else if let (Some(st), Target::Pressure { p, rel_tol }) = (store.as_mut(), params.target) {
+        let mut ff = ForceField::new(&cfg, params.contact)?;
+        crate::enthalpy::enthalpy_search_resumable(
+            &mut cfg,
+            &mut ff,
+            params,
+            p,
+            rel_tol,
+            &mut relaxations,
+            &mut search,
+            Some(&mut **st),
+            None,
+            progress,
+        )?;
+    } else {
+        meet_pressure(&mut cfg, params, &mut relaxations, &mut search, progress)?;
+    }
     let mut anneal = Vec::new();
     if let Some(a) = params.anneal {
         let r_in = cfg.r_in;
@@ -530,6 +656,38 @@ pub fn pack(
         compression,
         anneal,
     })
+}
+
+/// The initial relaxation's snapshots as the preparation's.
+struct InitialStore<'a> {
+    store: &'a mut dyn PackStore,
+    resume: Option<FireSnapshot>,
+    placed: &'a Config,
+}
+
+impl crate::dynamics::SnapshotStore for InitialStore<'_> {
+    fn take(&mut self) -> Option<amorph_dynamics::DemSnapshot> {
+        None
+    }
+    fn save(&mut self, _: &amorph_dynamics::DemSnapshot) -> Result<(), String> {
+        Err("a snapshotted preparation relaxes by FIRE".into())
+    }
+    fn take_fire(&mut self) -> Option<FireSnapshot> {
+        self.resume.take()
+    }
+    fn save_fire(&mut self, fire: &FireSnapshot) -> Result<(), String> {
+        self.store.save(&PackSnapshot {
+            stage: "initial".into(),
+            config: self.placed.clone(),
+            relaxations: Vec::new(),
+            search: Vec::new(),
+            p_h: 0.0,
+            fire: fire.clone(),
+        })
+    }
+    fn every_secs(&self) -> f64 {
+        self.store.every_secs()
+    }
 }
 
 /// For a pressure target, the pressure search from `cfg` by the method of

@@ -187,3 +187,95 @@ fn a_fire_relaxation_resumed_from_any_snapshot_is_the_uninterrupted_one() {
     .to_string();
     assert!(e.contains("disk full") && e.contains("snapshot"), "{e}");
 }
+
+/// Keeps every snapshot of a preparation; resumes from `resume`.
+#[derive(Default)]
+struct PrepRecorder {
+    resume: Option<amorph_packing::PackSnapshot>,
+    kept: Vec<amorph_packing::PackSnapshot>,
+}
+
+impl amorph_packing::PackStore for PrepRecorder {
+    fn take(&mut self) -> Option<amorph_packing::PackSnapshot> {
+        self.resume.take()
+    }
+    fn save(&mut self, s: &amorph_packing::PackSnapshot) -> Result<(), String> {
+        self.kept.push(s.clone());
+        Ok(())
+    }
+    fn every_secs(&self) -> f64 {
+        0.0
+    }
+}
+
+/// The preparation by the enthalpy route, snapshotted in each of its minimisations (the
+/// initial relaxation, the enthalpy minimisation, the relaxation at fixed r_out): it is
+/// the packing of an unsnapshotted `pack`, and so is one resumed from a snapshot taken
+/// in any of them.
+#[test]
+fn a_preparation_resumed_inside_any_minimisation_is_the_uninterrupted_one() {
+    let p = PackParams {
+        n: 800,
+        seed: 2,
+        target: Target::Pressure {
+            p: 0.41,
+            rel_tol: 0.01,
+        },
+        pressure_search: amorph_packing::PressureSearch::Enthalpy,
+        ..PackParams::default()
+    };
+    assert!(p.snapshotted());
+    let whole = pack(&p, &mut |_| {}).unwrap();
+    let bits = |c: &Config| {
+        c.pos
+            .iter()
+            .flat_map(|q| [q.x.to_bits(), q.y.to_bits()])
+            .chain([c.r_out.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    let mut rec = PrepRecorder::default();
+    let snapped = amorph_packing::pack_resumable(&p, Some(&mut rec), &mut |_| {}).unwrap();
+    assert!(
+        bits(&snapped.config) == bits(&whole.config),
+        "snapshots changed the packing"
+    );
+    assert_eq!(snapped.search, whole.search);
+    let stages: Vec<&str> = rec.kept.iter().map(|s| s.stage.as_str()).collect();
+    // (the relaxation at fixed r_out after the minimisation takes under 1000 steps here,
+    // as it does at N = 80,000, so it has no snapshot of its own)
+    for st in ["initial", "enthalpy 1"] {
+        assert!(stages.contains(&st), "no snapshot in {st}: {stages:?}");
+    }
+    // the first snapshot of each minimisation, one in the middle, and the last
+    let mut picks: Vec<usize> = Vec::new();
+    for st in ["initial", "enthalpy 1", "enthalpy 1 fixed r_out"] {
+        picks.extend(stages.iter().position(|s| *s == st));
+    }
+    picks.extend([rec.kept.len() / 2, rec.kept.len() - 1]);
+    for k in picks {
+        let mut again = PrepRecorder {
+            resume: Some(rec.kept[k].clone()),
+            kept: Vec::new(),
+        };
+        let resumed = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {}).unwrap();
+        assert!(
+            bits(&resumed.config) == bits(&whole.config),
+            "resumed from snapshot {k} ({}): another packing",
+            rec.kept[k].stage
+        );
+        assert_eq!(resumed.search, whole.search, "from {}", rec.kept[k].stage);
+        let steps = |pk: &amorph_packing::Packing| {
+            pk.relaxations
+                .iter()
+                .map(RelaxReport::steps)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(steps(&resumed), steps(&whole), "from {}", rec.kept[k].stage);
+    }
+    // a preparation the snapshots do not cover ignores the store
+    let bracket = PackParams {
+        pressure_search: amorph_packing::PressureSearch::Bracket,
+        ..p.clone()
+    };
+    assert!(!bracket.snapshotted());
+}
