@@ -267,8 +267,8 @@ fn a_damped_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
 }
 
 /// FIRE relaxations run for hours at N = 10⁶, so they are snapshotted too: a FIRE run
-/// killed inside a relaxation (kill -9) resumes from its snapshot to the same
-/// results.json.
+/// killed inside a relaxation of the cycle or inside its preparation (kill -9) resumes
+/// from its snapshot to the same results.json.
 #[test]
 fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
     let d = scratch("killed-fire");
@@ -345,6 +345,46 @@ fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
         !partial.exists(),
         "the partial checkpoint outlived its stage"
     );
+
+    // and killed inside the preparation (the enthalpy route's minimisations)
+    let prep = d.join("killed-prep");
+    let partial = prep.join("checkpoints/prepared.partial.cbor");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(args)
+        .arg(&prep)
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !partial.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before the preparation's first snapshot"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !prep.join("checkpoints/prepared.cbor").exists(),
+        "the kill did not land inside the preparation"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(&args[..args.len() - 2])
+        .args(["-o", prep.to_str().unwrap(), "--resume"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("resuming the preparation inside its"), "{err}");
+    assert_eq!(
+        std::fs::read(full.join("results.json")).unwrap(),
+        std::fs::read(prep.join("results.json")).unwrap(),
+        "the run resumed inside its preparation differs from the uninterrupted run"
+    );
+    assert!(!partial.exists(), "the preparation's snapshot outlived it");
 }
 
 #[test]

@@ -8,10 +8,9 @@ use amorph_contact::{Config, Observables, observe};
 use amorph_continuum::FitOptions;
 use amorph_dynamics::DemSnapshot;
 use amorph_dynamics::{InertialParams, damped_md};
-use amorph_packing::FireSnapshot;
 use amorph_packing::{
-    Dynamics, FireParams, PackParams, Packing, Progress, RelaxReport, SnapshotStore, pack,
-    relax_dynamics_resumable,
+    Dynamics, FireParams, FireSnapshot, PackParams, PackSnapshot, PackStore, Packing, Progress,
+    RelaxReport, SnapshotStore, pack_resumable, relax_dynamics_resumable,
 };
 use serde::{Deserialize, Serialize};
 
@@ -336,6 +335,48 @@ impl StageStore<'_> {
     }
 }
 
+const PREP_PARTIAL_KIND: &str = "amorph-partial-preparation";
+const PREP_PARTIAL_VERSION: u32 = 1;
+
+/// A preparation interrupted inside one of its minimisations
+/// (`checkpoints/prepared.partial.cbor`): the preparation's parameters and its last
+/// snapshot. Removed when the prepared packing is checkpointed.
+#[derive(Serialize, Deserialize)]
+struct PrepPartial {
+    magic: String,
+    format_version: u32,
+    pack: PackParams,
+    snapshot: PackSnapshot,
+}
+
+/// The [`PackStore`] of the preparation: snapshots go atomically into its partial file.
+struct PrepStore<'a> {
+    path: PathBuf,
+    every_secs: f64,
+    resume: Option<PackSnapshot>,
+    pack: &'a PackParams,
+}
+
+impl PackStore for PrepStore<'_> {
+    fn take(&mut self) -> Option<PackSnapshot> {
+        self.resume.take()
+    }
+
+    fn save(&mut self, snapshot: &PackSnapshot) -> Result<(), String> {
+        let p = PrepPartial {
+            magic: PREP_PARTIAL_KIND.into(),
+            format_version: PREP_PARTIAL_VERSION,
+            pack: self.pack.clone(),
+            snapshot: snapshot.clone(),
+        };
+        io::write_cbor_atomic(&self.path, &p).map_err(|e| e.to_string())
+    }
+
+    fn every_secs(&self) -> f64 {
+        self.every_secs
+    }
+}
+
 struct Ctx<'a, 'b> {
     params: &'a CycleParams,
     dir: PathBuf,
@@ -377,6 +418,26 @@ impl Ctx<'_, '_> {
             p.substep + 1
         )));
         Ok(Some(p))
+    }
+
+    /// The snapshot of an interrupted preparation, if the run resumes and one was left;
+    /// one of another preparation is an error naming the differences.
+    fn load_prep_partial(&mut self, path: &Path) -> Result<Option<PackSnapshot>, CycleError> {
+        if !self.resume || !path.exists() {
+            return Ok(None);
+        }
+        let p: PrepPartial =
+            io::read_cbor_versioned(path, PREP_PARTIAL_KIND, PREP_PARTIAL_VERSION)?;
+        let stored = CycleParams {
+            pack: p.pack,
+            ..self.params.clone()
+        };
+        same_run(&stored, self.params, true, path)?;
+        let _ = (self.events)(&CycleEvent::Note(&format!(
+            "stage prepare: resuming the preparation inside its {} minimisation at step {}",
+            p.snapshot.stage, p.snapshot.fire.fire.steps
+        )));
+        Ok(Some(p.snapshot))
     }
 
     fn load(&mut self, stage: &str) -> Result<Option<Checkpoint>, CycleError> {
@@ -837,8 +898,17 @@ pub fn run_cycle(
         None => {
             let _ = (ctx.events)(&CycleEvent::Stage("prepare"));
             let t0 = Instant::now();
+            let path = ctx.partial_path("prepared");
+            let resume_prep = ctx.load_prep_partial(&path)?;
+            let every_secs = snapshot_secs()?;
             let events = &mut *ctx.events;
-            let pk = pack(&params.pack, &mut |p| {
+            let mut store = PrepStore {
+                path: path.clone(),
+                every_secs,
+                resume: resume_prep,
+                pack: &params.pack,
+            };
+            let pk = pack_resumable(&params.pack, Some(&mut store), &mut |p| {
                 let _ = events(&CycleEvent::Relax(p));
             })
             .map_err(|e| CycleError::Packing {
@@ -852,6 +922,12 @@ pub fn run_cycle(
                 0.0,
                 Some(pk.clone()),
             )?;
+            // the preparation is checkpointed: its snapshot has served
+            if path.exists() {
+                std::fs::remove_file(&path).map_err(|e| {
+                    CycleError::Directory(format!("cannot remove {}: {e}", path.display()))
+                })?;
+            }
             ctx.check_stop("prepared", t0.elapsed().as_secs_f64())?;
             pk
         }
