@@ -8,7 +8,8 @@
 #
 # Writes into DIR (default target/million):
 #   run/            the cycle's run directory (results.json, timing.json, configs, profiles);
-#                   rerunning the script resumes it from its last finished stage
+#                   rerunning the script resumes it from its last snapshot (every 5 min,
+#                   inside the preparation and the cycle's relaxations alike)
 #   time-v.txt      /usr/bin/time -v of the whole process (peak memory, CPU time)
 #   rss.csv         resident memory sampled every 2 s: unix time, VmRSS in kB, stage
 #   stages.txt      per stage: wall time (timing.json) and peak sampled VmRSS
@@ -23,7 +24,7 @@ EPS=${EPS:-0.05}
 [ -x /usr/bin/time ] || { echo "million.sh: /usr/bin/time not found; install it with: apt-get install time" >&2; exit 2; }
 mkdir -p "$DIR"
 resume=()
-[ -f "$DIR/run/checkpoints/prepared.cbor" ] && resume=(--resume)
+[ -d "$DIR/run" ] && resume=(--resume)
 /usr/bin/time -v -o "$DIR/time-v.txt" "$BIN" cycle --n "${N:-1000000}" --pressure 0.41 \
     --inflation "$EPS" --adaptive-dt-max --out "$DIR/run" "${resume[@]}" 2>>"$DIR/log.txt" &
 tpid=$!
