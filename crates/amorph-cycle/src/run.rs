@@ -530,10 +530,16 @@ impl Ctx<'_, '_> {
             None
         };
         let first = partial.as_ref().map_or(0, |p| p.substep);
+        // wall time the stage had run before a kill: its finished relaxations and the one
+        // under way, up to its snapshot (so that timing.json has the stage's whole time)
+        let mut secs_before = 0.0;
         if let Some(p) = &partial {
             reports = p.relax.clone();
             work = p.work;
             tally = p.tally.clone();
+            secs_before = p.relax.iter().map(|r| r.seconds).sum::<f64>()
+                + p.dem.as_ref().map_or(0.0, |d| d.seconds)
+                + p.fire.as_ref().map_or(0.0, |f| f.seconds);
         }
         for (k, &r_in) in r_in_path.iter().enumerate().skip(first) {
             let (mut resume, mut resume_fire) = (None, None);
@@ -618,7 +624,7 @@ impl Ctx<'_, '_> {
                 CycleError::Directory(format!("cannot remove {}: {e}", partial.display()))
             })?;
         }
-        self.check_stop(stage, t0.elapsed().as_secs_f64())?;
+        self.check_stop(stage, secs_before + t0.elapsed().as_secs_f64())?;
         Ok((reports, work))
     }
 }
@@ -900,6 +906,10 @@ pub fn run_cycle(
             let t0 = Instant::now();
             let path = ctx.partial_path("prepared");
             let resume_prep = ctx.load_prep_partial(&path)?;
+            // the preparation's wall time before a kill, up to its snapshot
+            let secs_before = resume_prep.as_ref().map_or(0.0, |s| {
+                s.relaxations.iter().map(|r| r.seconds).sum::<f64>() + s.fire.seconds
+            });
             let every_secs = snapshot_secs()?;
             let events = &mut *ctx.events;
             let mut store = PrepStore {
@@ -928,7 +938,7 @@ pub fn run_cycle(
                     CycleError::Directory(format!("cannot remove {}: {e}", path.display()))
                 })?;
             }
-            ctx.check_stop("prepared", t0.elapsed().as_secs_f64())?;
+            ctx.check_stop("prepared", secs_before + t0.elapsed().as_secs_f64())?;
             pk
         }
     };
