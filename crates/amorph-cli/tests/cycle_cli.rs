@@ -371,6 +371,21 @@ fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
         !prep.join("checkpoints/prepared.cbor").exists(),
         "the kill did not land inside the preparation"
     );
+    // a resume of another preparation is refused, naming what differs, and keeps the file
+    let mut other: Vec<&str> = args[..args.len() - 2].to_vec();
+    other[4] = "0.45";
+    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(&other)
+        .args(["-o", prep.to_str().unwrap(), "--resume"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a resume with another pressure ran");
+    assert!(
+        err.contains("prepared.partial.cbor") && err.contains("Pressure.p: 0.41 → 0.45"),
+        "{err}"
+    );
+    assert!(partial.exists());
     let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
         .args(&args[..args.len() - 2])
         .args(["-o", prep.to_str().unwrap(), "--resume"])
