@@ -73,6 +73,14 @@
 //! partial sums sequentially in chunk order, so **results are bitwise identical for any
 //! rayon thread count** (tested). Short vectors run serially with the same chunking.
 //!
+//! # Pausing and resuming
+//!
+//! [`Fire`] is one run: [`Fire::run`] returns [`FireError::Stopped`] when the callback
+//! breaks, [`Fire::state`] is then everything besides `x` and the objective that the run
+//! carries between steps ([`FireState`]), and [`Fire::resume`] from it continues bitwise,
+//! provided the objective evaluates `x` to the same forces again. Long relaxations keep
+//! such states as snapshots (amorph-packing).
+//!
 //! # Line-search minimisers beside FIRE
 //!
 //! [`minimize_gradient`] runs argmin's L-BFGS or nonlinear conjugate gradient (More–Thuente
