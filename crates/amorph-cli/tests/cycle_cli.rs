@@ -170,6 +170,28 @@ fn many_cycles_print_and_write_one_line_per_cycle() {
     assert!(!bad.exists());
 }
 
+/// Run `amorph ARGS DIR` with a snapshot at every chance, and kill it (SIGKILL, no
+/// chance to clean up) `linger_ms` after `partial` first appears; `early` is the
+/// message if the run ends before that.
+fn kill_at_first_snapshot(args: &[&str], dir: &Path, partial: &Path, linger_ms: u64, early: &str) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(args)
+        .arg(dir)
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !partial.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "{early}");
+        assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(linger_ms));
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
+
 /// A damped relaxation is long at paper size (hours at N = 80,000), so it is
 /// snapshotted as it runs: a run killed inside one (kill -9, no chance to clean up)
 /// resumes from the snapshot, not from the stage's start, to the same results.json.
@@ -205,25 +227,13 @@ fn a_damped_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
 
     let killed = d.join("killed");
     let partial = killed.join("checkpoints/eps-0.1000-inflated.partial.cbor");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
-        .args(args)
-        .arg(&killed)
-        .env("AMORPH_SNAPSHOT_SECS", "0")
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = std::time::Instant::now();
-    while !partial.exists() {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before its first snapshot"
-        );
-        assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    kill_at_first_snapshot(
+        &args,
+        &killed,
+        &partial,
+        300,
+        "the run ended before its first snapshot",
+    );
     assert!(
         !killed.join("results.json").exists() && partial.exists(),
         "the kill did not land inside the inflation's relaxation"
@@ -302,24 +312,13 @@ fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
 
     let killed = d.join("killed");
     let partial = killed.join("checkpoints/eps-0.2500-inflated.partial.cbor");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
-        .args(args)
-        .arg(&killed)
-        .env("AMORPH_SNAPSHOT_SECS", "0")
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = std::time::Instant::now();
-    while !partial.exists() {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before its first snapshot"
-        );
-        assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    kill_at_first_snapshot(
+        &args,
+        &killed,
+        &partial,
+        0,
+        "the run ended before its first snapshot",
+    );
     assert!(
         !killed.join("checkpoints/eps-0.2500-inflated.cbor").exists() && partial.exists(),
         "the kill did not land inside the inflation's relaxation"
@@ -349,24 +348,13 @@ fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
     // and killed inside the preparation (the enthalpy route's minimisations)
     let prep = d.join("killed-prep");
     let partial = prep.join("checkpoints/prepared.partial.cbor");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
-        .args(args)
-        .arg(&prep)
-        .env("AMORPH_SNAPSHOT_SECS", "0")
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = std::time::Instant::now();
-    while !partial.exists() {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before the preparation's first snapshot"
-        );
-        assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    kill_at_first_snapshot(
+        &args,
+        &prep,
+        &partial,
+        0,
+        "the run ended before the preparation's first snapshot",
+    );
     assert!(
         !prep.join("checkpoints/prepared.cbor").exists(),
         "the kill did not land inside the preparation"

@@ -143,45 +143,18 @@ fn totals(ff: &mut ForceField, cfg: &Config) -> Totals {
 }
 
 /// The enthalpy route of the pressure search (module docs): rounds of one enthalpy
-/// minimisation and one relaxation at fixed r_out, until |P − target| ≤ rel_tol·target.
+/// minimisation and one relaxation at fixed r_out, until |P − target| ≤ rel_tol·target;
+/// snapshotting its minimisations into `store` and resuming inside the one `resume`
+/// names (`cfg`, `relaxations` and `search` are then the snapshot's).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn enthalpy_search(
     cfg: &mut Config,
     ff: &mut ForceField,
     params: &PackParams,
-    target: f64,
-    rel_tol: f64,
+    (target, rel_tol): (f64, f64),
     relaxations: &mut Vec<RelaxReport>,
     search: &mut Vec<PressureStep>,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<(), PackingError> {
-    enthalpy_search_resumable(
-        cfg,
-        ff,
-        params,
-        target,
-        rel_tol,
-        relaxations,
-        search,
-        None,
-        None,
-        progress,
-    )
-}
-
-/// [`enthalpy_search`], snapshotting its minimisations into `store` and resuming inside
-/// the one `resume` names (`cfg`, `relaxations` and `search` are then the snapshot's).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn enthalpy_search_resumable(
-    cfg: &mut Config,
-    ff: &mut ForceField,
-    params: &PackParams,
-    target: f64,
-    rel_tol: f64,
-    relaxations: &mut Vec<RelaxReport>,
-    search: &mut Vec<PressureStep>,
-    mut store: Option<&mut dyn PackStore>,
-    resume: Option<PackSnapshot>,
+    (mut store, resume): (Option<&mut dyn PackStore>, Option<PackSnapshot>),
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(), PackingError> {
     let n = cfg.n();
@@ -250,15 +223,7 @@ pub(crate) fn enthalpy_search_resumable(
                             n + 1
                         )));
                     }
-                    y.copy_from_slice(bytemuck::cast_slice(&f.pos));
-                    ff.restore_list(&f.list)?;
-                    let run = Fire::resume(&params.fire, f.fire.clone()).map_err(|e| {
-                        PackingError::Relax {
-                            stage: stage.clone(),
-                            error: e,
-                        }
-                    })?;
-                    (run, f.list_builds, f.seconds)
+                    f.restore(ff, &mut y, &params.fire, &stage)?
                 }
             };
             let builds0 = ff.neighbour_list().builds();
@@ -274,20 +239,16 @@ pub(crate) fn enthalpy_search_resumable(
                 None => fire_on_pool(&mut obj, &mut y, &mut run, &stage, None, progress)?,
                 Some(st) => {
                     let (r_in, done, found) = (cfg.r_in, relaxations.clone(), search.clone());
-                    let make =
-                        |o: &EnthalpyObjective<'_>, y: &[f64], fs: &FireState| FireSnapshot {
-                            r_in,
-                            r_out: r_out0,
-                            pos: bytemuck::cast_slice(y).to_vec(),
-                            fire: fs.clone(),
-                            list: o
-                                .ff
-                                .neighbour_list()
-                                .state()
-                                .expect("a list exists after the first evaluation"),
-                            list_builds: builds_before + o.ff.neighbour_list().builds() - builds0,
-                            seconds: seconds_before + t0.elapsed().as_secs_f64(),
-                        };
+                    let make = |o: &EnthalpyObjective<'_>, y: &[f64], fs: &FireState| {
+                        FireSnapshot::take(
+                            o.ff,
+                            (r_in, r_out0),
+                            y,
+                            fs,
+                            builds_before + o.ff.neighbour_list().builds() - builds0,
+                            seconds_before + t0.elapsed().as_secs_f64(),
+                        )
+                    };
                     let every = st.every_secs();
                     let mut save = |f: &FireSnapshot| {
                         st.save(&PackSnapshot {

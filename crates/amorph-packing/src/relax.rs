@@ -132,6 +132,51 @@ pub struct FireSnapshot {
     pub seconds: f64,
 }
 
+impl FireSnapshot {
+    /// The snapshot of a FIRE run paused at `coords` with `state`, on the list of `ff`;
+    /// `list_builds` and `seconds` are the relaxation's so far.
+    pub(crate) fn take(
+        ff: &ForceField,
+        (r_in, r_out): (f64, f64),
+        coords: &[f64],
+        state: &FireState,
+        list_builds: usize,
+        seconds: f64,
+    ) -> Self {
+        FireSnapshot {
+            r_in,
+            r_out,
+            pos: bytemuck::cast_slice(coords).to_vec(),
+            fire: state.clone(),
+            list: ff
+                .neighbour_list()
+                .state()
+                .expect("a list exists after the first evaluation"),
+            list_builds,
+            seconds,
+        }
+    }
+
+    /// Put the snapshot's coordinates into `coords` and its list into `ff`, and continue
+    /// its FIRE run: the run, and the list builds and seconds before the snapshot. The
+    /// caller has checked that the snapshot belongs to this relaxation.
+    pub(crate) fn restore<'p>(
+        &self,
+        ff: &mut ForceField,
+        coords: &mut [f64],
+        fire: &'p FireParams,
+        stage: &str,
+    ) -> Result<(Fire<'p>, usize, f64), PackingError> {
+        coords.copy_from_slice(bytemuck::cast_slice(&self.pos));
+        ff.restore_list(&self.list)?;
+        let run = Fire::resume(fire, self.fire.clone()).map_err(|e| PackingError::Relax {
+            stage: stage.to_string(),
+            error: e,
+        })?;
+        Ok((run, self.list_builds, self.seconds))
+    }
+}
+
 /// Where a FIRE relaxation's snapshots go, and the one it resumes from.
 pub(crate) struct FireSnapshots<'a> {
     /// The snapshot of an interrupted relaxation of the same input, if any.
@@ -170,13 +215,7 @@ pub(crate) fn relax_field_resumable(
                     cfg.n()
                 )));
             }
-            cfg.pos.copy_from_slice(&snap.pos);
-            ff.restore_list(&snap.list)?;
-            let run = Fire::resume(fire, snap.fire.clone()).map_err(|e| PackingError::Relax {
-                stage: stage.to_string(),
-                error: e,
-            })?;
-            (run, snap.list_builds, snap.seconds)
+            snap.restore(ff, bytemuck::cast_slice_mut(&mut cfg.pos), fire, stage)?
         }
     };
     let builds0 = ff.neighbour_list().builds();
@@ -190,18 +229,15 @@ pub(crate) fn relax_field_resumable(
         Some(FireSnapshots {
             every_secs, save, ..
         }) => {
-            let make = |o: &DiskObjective<'_>, x: &[f64], st: &FireState| FireSnapshot {
-                r_in,
-                r_out,
-                pos: bytemuck::cast_slice(x).to_vec(),
-                fire: st.clone(),
-                list: o
-                    .ff
-                    .neighbour_list()
-                    .state()
-                    .expect("a list exists after the first evaluation"),
-                list_builds: builds_before + o.ff.neighbour_list().builds() - builds0,
-                seconds: seconds_before + t0.elapsed().as_secs_f64(),
+            let make = |o: &DiskObjective<'_>, x: &[f64], st: &FireState| {
+                FireSnapshot::take(
+                    o.ff,
+                    (r_in, r_out),
+                    x,
+                    st,
+                    builds_before + o.ff.neighbour_list().builds() - builds0,
+                    seconds_before + t0.elapsed().as_secs_f64(),
+                )
             };
             fire_on_pool(
                 &mut obj,

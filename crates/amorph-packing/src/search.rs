@@ -576,43 +576,22 @@ pub fn pack_resumable(
         )?;
     }
     let mut search = pre_search;
-    if let (Some(snap), Target::Pressure { p, rel_tol }) = (at_round, params.target) {
-        // inside the enthalpy route
-        let st: Option<&mut dyn PackStore> = match store.as_mut() {
-            Some(s) => Some(&mut **s),
-            None => None,
-        };
-        let mut ff = ForceField::new(&snap.config, params.contact)?;
+    if let Some(snap) = &at_round {
+        // inside the enthalpy route: from the start of the snapshot's minimisation
         cfg = snap.config.clone();
-        crate::enthalpy::enthalpy_search_resumable(
-            &mut cfg,
-            &mut ff,
-            params,
-            p,
-            rel_tol,
-            &mut relaxations,
-            &mut search,
-            st,
-            Some(snap),
-            progress,
-        )?;
-    } else if let (Some(st), Target::Pressure { p, rel_tol }) = (store.as_mut(), params.target) {
-        let mut ff = ForceField::new(&cfg, params.contact)?;
-        crate::enthalpy::enthalpy_search_resumable(
-            &mut cfg,
-            &mut ff,
-            params,
-            p,
-            rel_tol,
-            &mut relaxations,
-            &mut search,
-            Some(&mut **st),
-            None,
-            progress,
-        )?;
-    } else {
-        meet_pressure(&mut cfg, params, &mut relaxations, &mut search, progress)?;
     }
+    let st: Option<&mut dyn PackStore> = match store.as_mut() {
+        Some(s) => Some(&mut **s),
+        None => None,
+    };
+    meet_pressure(
+        &mut cfg,
+        params,
+        &mut relaxations,
+        &mut search,
+        (st, at_round),
+        progress,
+    )?;
     let mut anneal = Vec::new();
     if let Some(a) = params.anneal {
         let r_in = cfg.r_in;
@@ -644,7 +623,14 @@ pub fn pack_resumable(
         // the annealed packing has moved off the target: meet it again (a search of its
         // own: its secant must not use the points of the first one)
         let mut again = Vec::new();
-        meet_pressure(&mut cfg, params, &mut relaxations, &mut again, progress)?;
+        meet_pressure(
+            &mut cfg,
+            params,
+            &mut relaxations,
+            &mut again,
+            (None, None),
+            progress,
+        )?;
         search.extend(again);
     }
     let (observables, _) = observe(&cfg, params.contact)?;
@@ -691,30 +677,41 @@ impl crate::dynamics::SnapshotStore for InitialStore<'_> {
 }
 
 /// For a pressure target, the pressure search from `cfg` by the method of
-/// `params.pressure_search` (nothing otherwise).
+/// `params.pressure_search` (nothing otherwise); the enthalpy route keeps snapshots in
+/// `store` and resumes inside the minimisation `resume` names.
 fn meet_pressure(
     cfg: &mut Config,
     params: &PackParams,
     relaxations: &mut Vec<RelaxReport>,
     search: &mut Vec<PressureStep>,
+    (store, resume): (Option<&mut dyn PackStore>, Option<PackSnapshot>),
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(), PackingError> {
     if let Target::Pressure { p, rel_tol } = params.target {
         let mut ff = ForceField::new(cfg, params.contact)?;
-        let method = match params.pressure_search {
-            PressureSearch::Bracket => pressure_search,
-            PressureSearch::Enthalpy => crate::enthalpy::enthalpy_search,
-        };
-        method(
-            cfg,
-            &mut ff,
-            params,
-            p,
-            rel_tol,
-            relaxations,
-            search,
-            progress,
-        )?;
+        match params.pressure_search {
+            // not snapshotted (`PackParams::snapshotted`): no store reaches it
+            PressureSearch::Bracket => pressure_search(
+                cfg,
+                &mut ff,
+                params,
+                p,
+                rel_tol,
+                relaxations,
+                search,
+                progress,
+            )?,
+            PressureSearch::Enthalpy => crate::enthalpy::enthalpy_search(
+                cfg,
+                &mut ff,
+                params,
+                (p, rel_tol),
+                relaxations,
+                search,
+                (store, resume),
+                progress,
+            )?,
+        }
     }
     Ok(())
 }

@@ -73,23 +73,38 @@ fn run(
     contact: amorph_packing::ContactParams,
     store: Option<&mut Recorder>,
 ) -> (Config, RelaxReport) {
+    try_run(cfg, contact, store).unwrap()
+}
+
+/// The relaxation of `cfg` (stage `inflated`), with `store` if given.
+fn try_run(
+    cfg: &Config,
+    contact: amorph_packing::ContactParams,
+    store: Option<&mut Recorder>,
+) -> Result<(Config, RelaxReport), amorph_packing::PackingError> {
     let mut c = cfg.clone();
     let fire = FireParams::default();
     let (rep, tally) = match store {
-        None => relax_dynamics(&mut c, contact, &fire, &Dynamics::Fire, "t", &mut |_| {}),
+        None => relax_dynamics(
+            &mut c,
+            contact,
+            &fire,
+            &Dynamics::Fire,
+            "inflated",
+            &mut |_| {},
+        ),
         Some(s) => relax_dynamics_resumable(
             &mut c,
             contact,
             &fire,
             &Dynamics::Fire,
-            "t",
+            "inflated",
             Some(s),
             &mut |_| {},
         ),
-    }
-    .unwrap();
+    }?;
     assert!(tally.is_none());
-    (c, rep)
+    Ok((c, rep))
 }
 
 #[test]
@@ -148,23 +163,14 @@ fn a_fire_relaxation_resumed_from_any_snapshot_is_the_uninterrupted_one() {
     // a snapshot of another relaxation is refused by name
     let mut other = rec.kept[0].clone();
     other.r_in *= 1.01;
-    let mut c = cfg.clone();
     let mut bad = Recorder {
         resume: Some(other),
         kept: Vec::new(),
         fail: false,
     };
-    let e = relax_dynamics_resumable(
-        &mut c,
-        contact,
-        &FireParams::default(),
-        &Dynamics::Fire,
-        "inflated",
-        Some(&mut bad),
-        &mut |_| {},
-    )
-    .unwrap_err()
-    .to_string();
+    let e = try_run(&cfg, contact, Some(&mut bad))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("FIRE snapshot") && e.contains("inflated"), "{e}");
 
     // a snapshot that cannot be kept stops the relaxation with the reason
@@ -173,18 +179,9 @@ fn a_fire_relaxation_resumed_from_any_snapshot_is_the_uninterrupted_one() {
         kept: Vec::new(),
         fail: true,
     };
-    let mut c = cfg.clone();
-    let e = relax_dynamics_resumable(
-        &mut c,
-        contact,
-        &FireParams::default(),
-        &Dynamics::Fire,
-        "inflated",
-        Some(&mut full),
-        &mut |_| {},
-    )
-    .unwrap_err()
-    .to_string();
+    let e = try_run(&cfg, contact, Some(&mut full))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("disk full") && e.contains("snapshot"), "{e}");
 }
 
