@@ -170,10 +170,86 @@ fn many_cycles_print_and_write_one_line_per_cycle() {
     assert!(!bad.exists());
 }
 
+/// A damped cycle of the kill tests: 600 disks at P = 20, one 10 % inflation.
+const DAMPED: [&str; 15] = [
+    "cycle",
+    "--n",
+    "600",
+    "--pressure",
+    "20",
+    "--inflation",
+    "0.1",
+    "--dynamics",
+    "dem",
+    "--gamma-n",
+    "300",
+    "--gamma-viscous",
+    "2",
+    "--dt",
+    "2e-4",
+];
+
+/// The uninterrupted run `amorph ARGS DIR` (ARGS ending in `-o`); returns DIR.
+fn run_whole(args: &[&str], dir: &Path) -> PathBuf {
+    let out = amorph(&[args, &[dir.to_str().unwrap()]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir.to_path_buf()
+}
+
+/// Resume the killed run `killed` of `amorph ARGS` (ARGS ending in `-q -o`, both left
+/// out so that the resume's notes show): it says `note`, writes the uninterrupted run's
+/// results.json bytes and removes its partial checkpoint.
+fn resumes_to_the_same_bytes(
+    args: &[&str],
+    full: &Path,
+    killed: &Path,
+    partial: &Path,
+    note: &str,
+) {
+    assert!(
+        !killed.join("results.json").exists() && partial.exists(),
+        "the kill did not land inside a relaxation"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(&args[..args.len() - 2])
+        .args(["-o", killed.to_str().unwrap(), "--resume"])
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains(note), "{err}");
+    assert_eq!(
+        std::fs::read(full.join("results.json")).unwrap(),
+        std::fs::read(killed.join("results.json")).unwrap(),
+        "the resumed run's results.json differs from the uninterrupted run's"
+    );
+    assert!(
+        !partial.exists(),
+        "the partial checkpoint outlived its stage"
+    );
+}
+
 /// Run `amorph ARGS DIR` with a snapshot at every chance, and kill it (SIGKILL, no
 /// chance to clean up) `linger_ms` after `partial` first appears; `early` is the
 /// message if the run ends before that.
 fn kill_at_first_snapshot(args: &[&str], dir: &Path, partial: &Path, linger_ms: u64, early: &str) {
+    kill_when(args, dir, linger_ms, early, &mut || partial.exists());
+}
+
+/// Run `amorph ARGS DIR` with a snapshot at every chance, and kill it (SIGKILL)
+/// `linger_ms` after `ready` first holds; `early` is the message if the run ends before.
+fn kill_when(
+    args: &[&str],
+    dir: &Path,
+    linger_ms: u64,
+    early: &str,
+    ready: &mut dyn FnMut() -> bool,
+) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
         .args(args)
         .arg(dir)
@@ -182,14 +258,54 @@ fn kill_at_first_snapshot(args: &[&str], dir: &Path, partial: &Path, linger_ms: 
         .spawn()
         .unwrap();
     let t0 = std::time::Instant::now();
-    while !partial.exists() {
+    while !ready() {
         assert!(child.try_wait().unwrap().is_none(), "{early}");
         assert!(t0.elapsed().as_secs() < 300, "no snapshot after 300 s");
-        std::thread::sleep(std::time::Duration::from_millis(2));
+        std::thread::sleep(std::time::Duration::from_millis(1));
     }
     std::thread::sleep(std::time::Duration::from_millis(linger_ms));
     child.kill().unwrap();
     child.wait().unwrap();
+}
+
+/// After a damped hand-off the FIRE tail is snapshotted beside the damped part's end
+/// state: a run killed in the tail (kill -9) resumes there, without redoing the
+/// dynamics, to the same results.json.
+#[test]
+fn a_damped_run_killed_inside_its_fire_tail_resumes_there_to_the_same_bytes() {
+    let d = scratch("killed-tail");
+    let args = [
+        &DAMPED[..],
+        &["--handoff", "--handoff-after", "1000", "-q", "-o"],
+    ]
+    .concat();
+    let full = run_whole(&args, &d.join("full"));
+
+    // the first partial file is the damped part's end state (its 1000 steps); the next,
+    // larger one also holds a snapshot of the FIRE tail
+    let killed = d.join("killed");
+    let partial = killed.join("checkpoints/eps-0.1000-inflated.partial.cbor");
+    let mut first = None;
+    kill_when(
+        &args,
+        &killed,
+        0,
+        "the run ended before a snapshot of its FIRE tail",
+        &mut || {
+            let Ok(m) = std::fs::metadata(&partial) else {
+                return false;
+            };
+            let size = m.len();
+            *first.get_or_insert(size) < size
+        },
+    );
+    resumes_to_the_same_bytes(
+        &args,
+        &full,
+        &killed,
+        &partial,
+        "resuming its FIRE (after the damped part) relaxation at step",
+    );
 }
 
 /// A damped relaxation is long at paper size (hours at N = 80,000), so it is
@@ -198,32 +314,8 @@ fn kill_at_first_snapshot(args: &[&str], dir: &Path, partial: &Path, linger_ms: 
 #[test]
 fn a_damped_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
     let d = scratch("killed-dem");
-    let args = [
-        "cycle",
-        "--n",
-        "600",
-        "--pressure",
-        "20",
-        "--inflation",
-        "0.1",
-        "--dynamics",
-        "dem",
-        "--gamma-n",
-        "300",
-        "--gamma-viscous",
-        "2",
-        "--dt",
-        "2e-4",
-        "-q",
-        "-o",
-    ];
-    let full = d.join("full");
-    let out = amorph(&[&args[..], &[full.to_str().unwrap()]].concat());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let args = [&DAMPED[..], &["-q", "-o"]].concat();
+    let full = run_whole(&args, &d.join("full"));
 
     let killed = d.join("killed");
     let partial = killed.join("checkpoints/eps-0.1000-inflated.partial.cbor");
@@ -234,31 +326,12 @@ fn a_damped_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
         300,
         "the run ended before its first snapshot",
     );
-    assert!(
-        !killed.join("results.json").exists() && partial.exists(),
-        "the kill did not land inside the inflation's relaxation"
-    );
-
-    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
-        .args(&args[..args.len() - 2])
-        .args(["-o", killed.to_str().unwrap(), "--resume"])
-        .env("AMORPH_SNAPSHOT_SECS", "0")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    assert!(
-        err.contains("resuming its damped relaxation at step"),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read(full.join("results.json")).unwrap(),
-        std::fs::read(killed.join("results.json")).unwrap(),
-        "the resumed run's results.json differs from the uninterrupted run's"
-    );
-    assert!(
-        !partial.exists(),
-        "the partial checkpoint outlived its stage"
+    resumes_to_the_same_bytes(
+        &args,
+        &full,
+        &killed,
+        &partial,
+        "resuming its damped relaxation at step",
     );
 
     // a bad snapshot interval is refused by name
@@ -293,13 +366,7 @@ fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
         "-q",
         "-o",
     ];
-    let full = d.join("full");
-    let out = amorph(&[&args[..], &[full.to_str().unwrap()]].concat());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let full = run_whole(&args, &d.join("full"));
     let steps = {
         let v: serde_json::Value =
             serde_json::from_slice(&std::fs::read(full.join("results.json")).unwrap()).unwrap();
@@ -324,25 +391,12 @@ fn a_fire_run_killed_inside_a_relaxation_resumes_to_the_same_bytes() {
         "the kill did not land inside the inflation's relaxation"
     );
 
-    let out = Command::new(env!("CARGO_BIN_EXE_amorph"))
-        .args(&args[..args.len() - 2])
-        .args(["-o", killed.to_str().unwrap(), "--resume"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    assert!(
-        err.contains("resuming its FIRE relaxation at step"),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read(full.join("results.json")).unwrap(),
-        std::fs::read(killed.join("results.json")).unwrap(),
-        "the resumed run's results.json differs from the uninterrupted run's"
-    );
-    assert!(
-        !partial.exists(),
-        "the partial checkpoint outlived its stage"
+    resumes_to_the_same_bytes(
+        &args,
+        &full,
+        &killed,
+        &partial,
+        "resuming its FIRE relaxation at step",
     );
 
     // and killed inside the preparation (the enthalpy route's minimisations)

@@ -232,8 +232,9 @@ pub const SNAPSHOT_SECS: f64 = 300.0;
 /// A stage interrupted inside a damped or FIRE relaxation
 /// (`checkpoints/STAGE.partial.cbor`): where in the stage's radius path it was, what it
 /// had done before, the input of the relaxation under way and the last snapshot of the
-/// dynamics (`dem`) or of FIRE (`fire`). Removed when the stage is checkpointed. (Files
-/// written before FIRE was snapshotted have `dem` alone, and read as such.)
+/// dynamics (`dem`) or of FIRE (`fire`), or both inside the FIRE tail after a damped
+/// hand-off (the damped part's last snapshot). Removed when the stage is checkpointed.
+/// (Files written before FIRE was snapshotted have `dem` alone, and read as such.)
 #[derive(Serialize, Deserialize)]
 struct Partial {
     magic: String,
@@ -254,12 +255,12 @@ struct Partial {
 }
 
 impl Partial {
-    /// The step the snapshot was taken at.
+    /// The step the snapshot was taken at (of the FIRE tail, after a damped hand-off).
     fn step(&self) -> u64 {
-        self.dem
+        self.fire
             .as_ref()
-            .map(|d| d.step)
-            .or(self.fire.as_ref().map(|f| f.fire.steps))
+            .map(|f| f.fire.steps)
+            .or(self.dem.as_ref().map(|d| d.step))
             .unwrap_or(0)
     }
 }
@@ -285,6 +286,9 @@ struct StageStore<'a> {
     every_secs: f64,
     resume: Option<DemSnapshot>,
     resume_fire: Option<FireSnapshot>,
+    /// The damped part's last snapshot (saved or resumed from), kept beside the FIRE
+    /// tail's snapshots after a hand-off.
+    last_dem: Option<DemSnapshot>,
     params: &'a CycleParams,
     stage: &'a str,
     substep: usize,
@@ -296,11 +300,13 @@ struct StageStore<'a> {
 
 impl SnapshotStore for StageStore<'_> {
     fn take(&mut self) -> Option<DemSnapshot> {
+        self.last_dem.clone_from(&self.resume);
         self.resume.take()
     }
 
     fn save(&mut self, snapshot: &DemSnapshot) -> Result<(), String> {
-        self.write(Some(snapshot.clone()), None)
+        self.last_dem = Some(snapshot.clone());
+        self.write(self.last_dem.clone(), None)
     }
 
     fn take_fire(&mut self) -> Option<FireSnapshot> {
@@ -308,7 +314,9 @@ impl SnapshotStore for StageStore<'_> {
     }
 
     fn save_fire(&mut self, snapshot: &FireSnapshot) -> Result<(), String> {
-        self.write(None, Some(snapshot.clone()))
+        // after a damped hand-off the damped part's snapshot goes with it: a resume
+        // inside the FIRE tail does not redo the dynamics
+        self.write(self.last_dem.clone(), Some(snapshot.clone()))
     }
 
     fn every_secs(&self) -> f64 {
@@ -413,7 +421,11 @@ impl Ctx<'_, '_> {
         same_run(&p.params, self.params, false, &path)?;
         let _ = (self.events)(&CycleEvent::Note(&format!(
             "stage {stage}: resuming its {} relaxation at step {} of radius change {}",
-            if p.fire.is_some() { "FIRE" } else { "damped" },
+            match (&p.dem, &p.fire) {
+                (Some(_), Some(_)) => "FIRE (after the damped part)",
+                (None, Some(_)) => "FIRE",
+                _ => "damped",
+            },
             p.step(),
             p.substep + 1
         )));
@@ -575,6 +587,7 @@ impl Ctx<'_, '_> {
                 every_secs,
                 resume: resume.take(),
                 resume_fire: resume_fire.take(),
+                last_dem: None,
                 params: self.params,
                 stage,
                 substep: k,

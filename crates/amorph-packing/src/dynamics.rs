@@ -108,9 +108,12 @@ pub fn relax_dynamics(
 
 /// Where a long relaxation keeps its snapshots, so that an interrupted one continues
 /// where it was: a damped relaxation at N = 80,000 runs for hours, and so does FIRE at
-/// N = 10⁶. Damped dynamics keep [`DemSnapshot`]s, FIRE [`FireSnapshot`]s (a damped
-/// relaxation that hands off to FIRE snapshots its damped part only: the FIRE tail
-/// reruns from the damped end state).
+/// N = 10⁶. Damped dynamics keep [`DemSnapshot`]s, FIRE [`FireSnapshot`]s. A damped
+/// relaxation that hands off to FIRE snapshots both parts: the store is asked for FIRE
+/// snapshots of the tail after the damped part's own, and should keep the damped part's
+/// last snapshot beside them, so that a resume inside the tail restores the damped end
+/// state without redoing the dynamics (without it the dynamics rerun, to the same bits,
+/// and FIRE then resumes from its snapshot).
 pub trait SnapshotStore {
     /// The last snapshot of an interrupted damped relaxation of the same input, if any.
     fn take(&mut self) -> Option<DemSnapshot>;
@@ -126,9 +129,9 @@ pub trait SnapshotStore {
 
 /// [`relax_dynamics`], with the state of a damped or a FIRE relaxation kept in `store` as
 /// it goes and resumed from it: the result is bitwise that of one uninterrupted
-/// relaxation of the same input (the damped dynamics or FIRE continue from the snapshot;
-/// FIRE's hand-off after damped dynamics reruns from the damped end state). L-BFGS is
-/// not snapshotted. Without a store, [`relax_dynamics`].
+/// relaxation of the same input (the damped dynamics or FIRE continue from the snapshot,
+/// FIRE's tail after a damped hand-off too). L-BFGS is not snapshotted. Without a store,
+/// [`relax_dynamics`].
 pub fn relax_dynamics_resumable(
     cfg: &mut Config,
     contact: ContactParams,
@@ -164,27 +167,10 @@ fn relax_dynamics_ordered(
 ) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
     let d = match dynamics {
         Dynamics::Fire => {
-            let Some(st) = store else {
-                return Ok((relax_with(cfg, contact, fire, stage, progress)?, None));
-            };
-            let mut ff = amorph_contact::ForceField::new(cfg, contact)?;
-            let resume = st.take_fire();
-            let every_secs = st.every_secs();
-            let mut save = |s: &FireSnapshot| st.save_fire(s);
-            let snaps = FireSnapshots {
-                resume,
-                every_secs,
-                save: &mut save,
-            };
-            let rep = crate::relax::relax_field_resumable(
-                &mut ff,
-                cfg,
-                fire,
-                stage,
-                Some(snaps),
-                progress,
-            )?;
-            return Ok((rep, None));
+            return Ok((
+                relax_fire_stored(cfg, contact, fire, stage, store, progress)?,
+                None,
+            ));
         }
         Dynamics::Lbfgs(l) => {
             return Ok((
@@ -233,7 +219,8 @@ fn relax_dynamics_ordered(
             });
         }
     };
-    let result = match store {
+    let mut store = store;
+    let result = match store.as_deref_mut() {
         None => dem.relax(cfg, &stop, &mut prog),
         Some(store) => {
             let resume = store.take();
@@ -261,10 +248,37 @@ fn relax_dynamics_ordered(
         seconds: rep.seconds,
     };
     if d.handoff.is_some() {
-        let f = relax_with(cfg, contact, fire, stage, progress)?;
+        // FIRE from the damped end state, snapshotted in the same store (which keeps
+        // the damped part's last snapshot beside FIRE's, so a resume redoes neither)
+        let f = relax_fire_stored(cfg, contact, fire, stage, store, progress)?;
         report.fire = f.fire;
         report.list_builds += f.list_builds;
         report.seconds += f.seconds;
     }
     Ok((report, Some(tally)))
+}
+
+/// A FIRE relaxation of `cfg`, snapshotted in `store` and resumed from its FIRE snapshot
+/// if it has one (without a store, [`relax_with`]: the same bits).
+fn relax_fire_stored(
+    cfg: &mut Config,
+    contact: ContactParams,
+    fire: &FireParams,
+    stage: &str,
+    store: Option<&mut dyn SnapshotStore>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RelaxReport, PackingError> {
+    let Some(st) = store else {
+        return relax_with(cfg, contact, fire, stage, progress);
+    };
+    let mut ff = amorph_contact::ForceField::new(cfg, contact)?;
+    let resume = st.take_fire();
+    let every_secs = st.every_secs();
+    let mut save = |s: &FireSnapshot| st.save_fire(s);
+    let snaps = FireSnapshots {
+        resume,
+        every_secs,
+        save: &mut save,
+    };
+    crate::relax::relax_field_resumable(&mut ff, cfg, fire, stage, Some(snaps), progress)
 }

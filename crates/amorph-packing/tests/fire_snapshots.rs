@@ -37,6 +37,16 @@ impl SnapshotStore for Recorder {
     }
 }
 
+/// The snapshots without their (informational) wall time.
+fn timeless(v: &[FireSnapshot]) -> Vec<FireSnapshot> {
+    v.iter()
+        .map(|s| FireSnapshot {
+            seconds: 0.0,
+            ..s.clone()
+        })
+        .collect()
+}
+
 fn start() -> (Config, amorph_packing::ContactParams) {
     let p = PackParams {
         n: 800,
@@ -146,14 +156,6 @@ fn a_fire_relaxation_resumed_from_any_snapshot_is_the_uninterrupted_one() {
         let resumed = run(&cfg, contact, Some(&mut again));
         same(&whole, &resumed);
         // it goes on snapshotting from there, the same snapshots (but the wall time)
-        let timeless = |v: &[FireSnapshot]| {
-            v.iter()
-                .map(|s| FireSnapshot {
-                    seconds: 0.0,
-                    ..s.clone()
-                })
-                .collect::<Vec<_>>()
-        };
         assert!(
             timeless(&again.kept) == timeless(&rec.kept[k + 1..]),
             "the snapshots after a resume from snapshot {k} differ"
@@ -275,4 +277,134 @@ fn a_preparation_resumed_inside_any_minimisation_is_the_uninterrupted_one() {
         ..p.clone()
     };
     assert!(!bracket.snapshotted());
+}
+
+/// Keeps the damped part's snapshots and the FIRE tail's, each FIRE one with the damped
+/// snapshot last kept before it (as the cycle's stage store does); resumes from `resume`.
+#[derive(Default)]
+struct HandoffRecorder {
+    resume: (Option<DemSnapshot>, Option<FireSnapshot>),
+    last_dem: Option<DemSnapshot>,
+    dem: Vec<DemSnapshot>,
+    fire: Vec<(Option<DemSnapshot>, FireSnapshot)>,
+}
+
+impl SnapshotStore for HandoffRecorder {
+    fn take(&mut self) -> Option<DemSnapshot> {
+        self.last_dem.clone_from(&self.resume.0);
+        self.resume.0.take()
+    }
+    fn save(&mut self, s: &DemSnapshot) -> Result<(), String> {
+        self.last_dem = Some(s.clone());
+        self.dem.push(s.clone());
+        Ok(())
+    }
+    fn take_fire(&mut self) -> Option<FireSnapshot> {
+        self.resume.1.take()
+    }
+    fn save_fire(&mut self, s: &FireSnapshot) -> Result<(), String> {
+        self.fire.push((self.last_dem.clone(), s.clone()));
+        Ok(())
+    }
+    fn every_secs(&self) -> f64 {
+        0.0
+    }
+}
+
+/// A damped relaxation that hands off to FIRE (viscous damping, then FIRE from
+/// F_max < 10⁻³): its FIRE tail is snapshotted too, and a relaxation resumed inside the
+/// tail, with or without the damped part's last snapshot, ends in the bits of the
+/// uninterrupted one: positions, report and the per-disk dissipation.
+#[test]
+fn a_damped_relaxation_resumed_inside_its_fire_tail_is_the_uninterrupted_one() {
+    let (cfg, contact) = start();
+    let dynamics = Dynamics::Dem(amorph_packing::DemRelax {
+        params: amorph_packing::DemParams {
+            dt: 5e-4,
+            gamma_n: 0.0,
+            gamma_viscous: 1.0,
+            limit_damping: false,
+        },
+        handoff: Some(amorph_packing::Handoff::default()),
+        ..amorph_packing::DemRelax::default()
+    });
+    let fire = FireParams::default();
+    type Run = (Config, RelaxReport, Vec<[f64; 2]>);
+    let go = |store: Option<&mut HandoffRecorder>| -> Run {
+        let mut c = cfg.clone();
+        let (rep, tally) = relax_dynamics_resumable(
+            &mut c,
+            contact,
+            &fire,
+            &dynamics,
+            "inflated",
+            store.map(|s| s as &mut dyn SnapshotStore),
+            &mut |_| {},
+        )
+        .unwrap();
+        (c, rep, tally.unwrap())
+    };
+    let check = |a: &Run, b: &Run, what: &str| {
+        let timeless = |r: &RelaxReport| {
+            let mut r = r.clone();
+            r.seconds = 0.0;
+            if let Some(d) = r.dem.as_mut() {
+                d.seconds = 0.0;
+            }
+            r
+        };
+        same(
+            &(a.0.clone(), timeless(&a.1)),
+            &(b.0.clone(), timeless(&b.1)),
+        );
+        let bits = |t: &[[f64; 2]]| t.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(bits(&a.2) == bits(&b.2), "{what}: per-disk dissipation");
+    };
+    let whole = go(None);
+    let tail = whole.1.fire.as_ref().unwrap().steps;
+    assert!(
+        tail > 3000,
+        "a FIRE tail of {tail} steps takes too few snapshots"
+    );
+    let mut rec = HandoffRecorder::default();
+    let snapped = go(Some(&mut rec));
+    check(&whole, &snapped, "snapshotted");
+    assert!(!rec.dem.is_empty(), "the damped part took no snapshot");
+    assert_eq!(
+        rec.fire.len() as u64,
+        (tail - 1) / 1000,
+        "one FIRE snapshot per 1000 steps of the tail"
+    );
+    // every FIRE snapshot of the tail goes with the damped part's end state
+    let end = rec.dem.last().unwrap();
+    assert_eq!(end.step, whole.1.dem.unwrap().steps);
+    assert!(
+        rec.fire
+            .iter()
+            .all(|(d, _)| d.as_ref().map(|d| d.step) == Some(end.step))
+    );
+
+    for k in [0, rec.fire.len() / 2, rec.fire.len() - 1] {
+        // with the damped end state: the dynamics are not redone
+        let (d, f) = rec.fire[k].clone();
+        let mut again = HandoffRecorder {
+            resume: (d, Some(f.clone())),
+            ..HandoffRecorder::default()
+        };
+        let resumed = go(Some(&mut again));
+        check(&whole, &resumed, &format!("resumed from FIRE snapshot {k}"));
+        let after: Vec<FireSnapshot> = rec.fire[k + 1..].iter().map(|p| p.1.clone()).collect();
+        let again_fire: Vec<FireSnapshot> = again.fire.iter().map(|p| p.1.clone()).collect();
+        assert!(
+            timeless(&again_fire) == timeless(&after),
+            "the tail's snapshots after a resume from {k} differ"
+        );
+        // without it (a damped part too short to be snapshotted): the dynamics rerun
+        let mut bare = HandoffRecorder {
+            resume: (None, Some(f)),
+            ..HandoffRecorder::default()
+        };
+        let rerun = go(Some(&mut bare));
+        check(&whole, &rerun, &format!("rerun, then FIRE snapshot {k}"));
+    }
 }
