@@ -162,7 +162,7 @@ fn relax_dynamics_ordered(
     fire: &FireParams,
     dynamics: &Dynamics,
     stage: &str,
-    store: Option<&mut dyn SnapshotStore>,
+    mut store: Option<&mut dyn SnapshotStore>,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(RelaxReport, Option<DissipationPerDisk>), PackingError> {
     let d = match dynamics {
@@ -219,7 +219,6 @@ fn relax_dynamics_ordered(
             });
         }
     };
-    let mut store = store;
     let result = match store.as_deref_mut() {
         None => dem.relax(cfg, &stop, &mut prog),
         Some(store) => {
