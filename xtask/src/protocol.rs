@@ -49,7 +49,8 @@ pub struct ProtocolArgs {
     #[arg(long, default_value_t = 0.41)]
     pressure: f64,
     /// Run only these groups (names as in the table); default: all but fire-qs100 and the
-    /// checks of another group (visc-1-late, visc-1-dt2.5e-4, research-dt5e-4).
+    /// checks of another group (visc-1-late, visc-1-dt2.5e-4, research-dt5e-4,
+    /// research-dt1e-5).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<String>>,
     /// Only tabulate the runs that have finished (run nothing), e.g. while several
@@ -247,6 +248,15 @@ fn groups() -> Vec<Group> {
         substeps: 1,
         adaptive_fire: false,
     });
+    // the research line's own time step, 10× fewer than the research group's: 10× the steps
+    g.push(Group {
+        name: "research-dt1e-5",
+        what: "research line at its own dt = 1e-5 (a tenth of the research group's): γ_n = 500 + γ_v = 0.9, to rest, then FIRE"
+            .into(),
+        dynamics: dem(1e-5, 500.0, 0.9, quiet),
+        substeps: 1,
+        adaptive_fire: false,
+    });
     g
 }
 
@@ -384,6 +394,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                         | "visc-1-late"
                         | "visc-1-dt2.5e-4"
                         | "research-dt5e-4"
+                        | "research-dt1e-5"
                 )
             })
             .collect(),
