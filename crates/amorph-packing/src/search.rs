@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::PackingError;
 use crate::dynamics::{Dynamics, relax_dynamics};
-use crate::relax::{FireSnapshot, Progress, RelaxReport, relax_field};
+use crate::relax::{
+    FireSnapshot, FireSnapshots, Progress, RelaxReport, relax_field, relax_field_resumable,
+};
 
 /// What the packing is relaxed to.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -474,7 +476,8 @@ pub trait PackStore {
 /// started from, what was done before it, and FIRE's snapshot inside it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PackSnapshot {
-    /// The minimisation under way: `initial`, `enthalpy K` or `enthalpy K fixed r_out`.
+    /// The minimisation under way: `initial`, `enthalpy K`, `enthalpy K fixed r_out` or
+    /// (the bracket search) `P search K`.
     pub stage: String,
     /// The configuration it started from (unused for `initial`: the placement is
     /// redrawn from the seed).
@@ -493,15 +496,13 @@ pub struct PackSnapshot {
 
 impl PackParams {
     /// Whether [`pack_resumable`] snapshots this preparation: FIRE, from random
-    /// placement, to a fixed radius or Φ or by the enthalpy route, without annealing.
-    /// (The bracket, the stepwise compression, annealing, damped and L-BFGS
-    /// preparations are redone from the start when interrupted.)
+    /// placement, to a fixed radius or Φ or to a pressure (by either search), without
+    /// annealing. (The stepwise compression, annealing, damped and L-BFGS preparations
+    /// are redone from the start when interrupted.)
     pub fn snapshotted(&self) -> bool {
         matches!(self.dynamics, Dynamics::Fire)
             && matches!(self.route, Route::Random)
             && self.anneal.is_none()
-            && (!matches!(self.target, Target::Pressure { .. })
-                || self.pressure_search == PressureSearch::Enthalpy)
     }
 }
 
@@ -677,8 +678,8 @@ impl crate::dynamics::SnapshotStore for InitialStore<'_> {
 }
 
 /// For a pressure target, the pressure search from `cfg` by the method of
-/// `params.pressure_search` (nothing otherwise); the enthalpy route keeps snapshots in
-/// `store` and resumes inside the minimisation `resume` names.
+/// `params.pressure_search` (nothing otherwise); both keep snapshots in `store` and
+/// resume inside the minimisation `resume` names.
 fn meet_pressure(
     cfg: &mut Config,
     params: &PackParams,
@@ -690,15 +691,14 @@ fn meet_pressure(
     if let Target::Pressure { p, rel_tol } = params.target {
         let mut ff = ForceField::new(cfg, params.contact)?;
         match params.pressure_search {
-            // not snapshotted (`PackParams::snapshotted`): no store reaches it
             PressureSearch::Bracket => pressure_search(
                 cfg,
                 &mut ff,
                 params,
-                p,
-                rel_tol,
+                (p, rel_tol),
                 relaxations,
                 search,
+                (store, resume),
                 progress,
             )?,
             PressureSearch::Enthalpy => crate::enthalpy::enthalpy_search(
@@ -824,44 +824,48 @@ fn virial_pressure(cfg: &Config, contact: ContactParams) -> Result<f64, PackingE
     Ok(observe(cfg, contact)?.0.pressure)
 }
 
-/// Bracketing secant search on g(Φ) = P^{2/3}, which is close to linear in Φ above
-/// jamming (Hertz: P ∝ (Φ − Φ_J)^{3/2}), with bisection whenever the secant step leaves
-/// the bracket or the bracket stops shrinking.
-#[allow(clippy::too_many_arguments)]
-fn pressure_search(
-    cfg: &mut Config,
-    ff: &mut ForceField,
-    params: &PackParams,
-    target: f64,
-    rel_tol: f64,
-    relaxations: &mut Vec<RelaxReport>,
-    search: &mut Vec<PressureStep>,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<(), PackingError> {
-    let disk_area = cfg.disk_area();
-    let g = |p: f64| p.max(0.0).powf(2.0 / 3.0);
-    let gt = g(target);
-    let mut phi = cfg.phi();
-    let mut p = virial_pressure(cfg, params.contact)?;
-    search.push(PressureStep {
-        r_out: cfg.r_out,
-        phi,
-        pressure: p,
-        fire_steps: relaxations[0].steps(),
-    });
-    // bracket: lo has P < target, hi has P > target
-    let mut lo: Option<(f64, f64)> = None;
-    let mut hi: Option<(f64, f64)> = None;
-    let mut last_width = f64::INFINITY;
-    let mut stalls = 0;
-    for iter in 1..=params.max_search_iters {
-        if (p - target).abs() <= rel_tol * target {
-            return Ok(());
+/// The bracketing secant search's state between its relaxations: the bracket, how its
+/// width shrank, and the stalls that force a bisection. It is a function of the search's
+/// points alone, so a resumed search rebuilds it by replaying them.
+#[derive(Default)]
+struct Bracket {
+    /// Φ and P of the densest point below the target.
+    lo: Option<(f64, f64)>,
+    /// Φ and P of the loosest point above the target.
+    hi: Option<(f64, f64)>,
+    last_width: f64,
+    stalls: u32,
+}
+
+impl Bracket {
+    fn new() -> Self {
+        Bracket {
+            last_width: f64::INFINITY,
+            ..Bracket::default()
         }
+    }
+
+    /// The Φ to relax at next, from the last point (Φ, P) and all the points so far
+    /// (`search`, whose last entry is that point); an error if the bracket collapsed.
+    fn next(
+        &mut self,
+        (phi, p): (f64, f64),
+        search: &[PressureStep],
+        (target, kn): (f64, f64),
+        (iter, r_out): (usize, f64),
+    ) -> Result<f64, PackingError> {
+        let g = |p: f64| p.max(0.0).powf(2.0 / 3.0);
+        let gt = g(target);
         if p < target {
-            lo = Some(lo.map_or((phi, p), |l| if phi > l.0 { (phi, p) } else { l }));
+            self.lo = Some(
+                self.lo
+                    .map_or((phi, p), |l| if phi > l.0 { (phi, p) } else { l }),
+            );
         } else {
-            hi = Some(hi.map_or((phi, p), |h| if phi < h.0 { (phi, p) } else { h }));
+            self.hi = Some(
+                self.hi
+                    .map_or((phi, p), |h| if phi < h.0 { (phi, p) } else { h }),
+            );
         }
         // secant on the two most recent jammed points
         let jammed: Vec<&PressureStep> = search
@@ -880,12 +884,12 @@ fn pressure_search(
             }
         } else if p > 0.0 {
             // one jammed point: a typical prefactor, P ≈ C (Φ − Φ_J)^{3/2}, C ≈ 8e4 k_n/2e5
-            let c = 8e4 * params.contact.kn / 2e5;
+            let c = 8e4 * kn / 2e5;
             phi - (p / c).powf(2.0 / 3.0) + (target / c).powf(2.0 / 3.0)
         } else {
             f64::NAN
         };
-        match (lo, hi) {
+        match (self.lo, self.hi) {
             (Some(l), Some(h)) => {
                 let width = h.0 - l.0;
                 if width < 1e-13 {
@@ -893,21 +897,21 @@ fn pressure_search(
                         iterations: iter,
                         reason: "the bracket in Φ collapsed (P jumps across the target: hysteresis near jamming)".into(),
                         last_p: p,
-                        last_r_out: cfg.r_out,
+                        last_r_out: r_out,
                         target,
                     });
                 }
-                if width > 0.6 * last_width {
-                    stalls += 1;
+                if width > 0.6 * self.last_width {
+                    self.stalls += 1;
                 } else {
-                    stalls = 0;
+                    self.stalls = 0;
                 }
-                last_width = width;
+                self.last_width = width;
                 let inside =
                     next.is_finite() && next > l.0 + 0.02 * width && next < h.0 - 0.02 * width;
-                if !inside || stalls >= 3 {
+                if !inside || self.stalls >= 3 {
                     next = 0.5 * (l.0 + h.0);
-                    stalls = 0;
+                    self.stalls = 0;
                 }
             }
             (Some(l), None) => {
@@ -929,20 +933,144 @@ fn pressure_search(
             }
             (None, None) => unreachable!("the current point is in one side of the bracket"),
         }
-        phi = next;
-        cfg.rescale_to(r_out_for_phi(disk_area, cfg.r_in, phi));
+        Ok(next)
+    }
+}
+
+/// The search iteration of a bracket snapshot's stage name (`P search K`).
+fn parse_search_stage(stage: &str) -> Option<usize> {
+    stage
+        .strip_prefix("P search ")?
+        .parse()
+        .ok()
+        .filter(|&k| k >= 1)
+}
+
+/// Bracketing secant search on g(Φ) = P^{2/3}, which is close to linear in Φ above
+/// jamming (Hertz: P ∝ (Φ − Φ_J)^{3/2}), with bisection whenever the secant step leaves
+/// the bracket or the bracket stops shrinking. Each relaxation keeps FIRE snapshots in
+/// `store`; a `resume` snapshot (`cfg`, `relaxations` and `search` are then the
+/// snapshot's) continues inside the relaxation it names, after replaying the search's
+/// decisions up to it.
+#[allow(clippy::too_many_arguments)]
+fn pressure_search(
+    cfg: &mut Config,
+    ff: &mut ForceField,
+    params: &PackParams,
+    (target, rel_tol): (f64, f64),
+    relaxations: &mut Vec<RelaxReport>,
+    search: &mut Vec<PressureStep>,
+    (mut store, resume): (Option<&mut dyn PackStore>, Option<PackSnapshot>),
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(), PackingError> {
+    let disk_area = cfg.disk_area();
+    let kn = params.contact.kn;
+    let mut bracket = Bracket::new();
+    let (first_iter, mut resume_fire) = match resume {
+        None => {
+            let phi = cfg.phi();
+            let p = virial_pressure(cfg, params.contact)?;
+            search.push(PressureStep {
+                r_out: cfg.r_out,
+                phi,
+                pressure: p,
+                fire_steps: relaxations[0].steps(),
+            });
+            (1, None)
+        }
+        Some(snap) => {
+            let stale = |why: String| {
+                PackingError::BadParameter(format!(
+                    "the preparation's snapshot ({:?}) does not belong to this pressure search: {why}; delete the partial checkpoint to prepare again",
+                    snap.stage
+                ))
+            };
+            let k = parse_search_stage(&snap.stage)
+                .ok_or_else(|| stale("the bracket search has no such minimisation".into()))?;
+            if search.len() != k {
+                return Err(stale(format!(
+                    "it holds {} points of the search, iteration {k} follows {k}",
+                    search.len()
+                )));
+            }
+            // the decisions that led to iteration k, from the points they were made on;
+            // each must give the next point's Φ to the bit
+            for i in 1..k {
+                let s = &search[i - 1];
+                let next = bracket.next(
+                    (s.phi, s.pressure),
+                    &search[..i],
+                    (target, kn),
+                    (i, s.r_out),
+                )?;
+                if next.to_bits() != search[i].phi.to_bits() {
+                    return Err(stale(format!(
+                        "its iteration {i} went to Φ = {}, this search goes to {next}",
+                        search[i].phi
+                    )));
+                }
+            }
+            (k, Some(snap.fire))
+        }
+    };
+    let last = |search: &[PressureStep]| {
+        let s = search.last().expect("the search has its first point");
+        (s.phi, s.pressure)
+    };
+    for iter in first_iter..=params.max_search_iters {
+        let (phi, p) = last(search);
+        let resuming = resume_fire.is_some();
+        if !resuming && (p - target).abs() <= rel_tol * target {
+            return Ok(());
+        }
+        let next = bracket.next((phi, p), search, (target, kn), (iter, cfg.r_out))?;
+        let r_out = r_out_for_phi(disk_area, cfg.r_in, next);
+        if !resuming {
+            cfg.rescale_to(r_out);
+        } else if r_out.to_bits() != cfg.r_out.to_bits() {
+            // the snapshot's configuration is this iteration's start, already rescaled
+            return Err(PackingError::BadParameter(format!(
+                "the preparation's snapshot (\"P search {iter}\") starts at r_out = {}, this search goes to {r_out}; delete the partial checkpoint to prepare again",
+                cfg.r_out
+            )));
+        }
         ff.set_r_out(cfg.r_out);
         let stage = format!("P search {iter}");
-        let rep = relax_field(ff, cfg, &params.fire, &stage, progress)?;
-        p = virial_pressure(cfg, params.contact)?;
+        let rep = match store.as_mut() {
+            None => relax_field(ff, cfg, &params.fire, &stage, progress)?,
+            Some(st) => {
+                let start = cfg.clone();
+                let (done, found) = (relaxations.clone(), search.clone());
+                let every_secs = st.every_secs();
+                let mut save = |f: &FireSnapshot| {
+                    st.save(&PackSnapshot {
+                        stage: stage.clone(),
+                        config: start.clone(),
+                        relaxations: done.clone(),
+                        search: found.clone(),
+                        p_h: 0.0,
+                        fire: f.clone(),
+                    })
+                };
+                let snaps = FireSnapshots {
+                    resume: resume_fire.take(),
+                    every_secs,
+                    save: &mut save,
+                };
+                relax_field_resumable(ff, cfg, &params.fire, &stage, Some(snaps), progress)?
+            }
+        };
+        resume_fire = None;
+        let p = virial_pressure(cfg, params.contact)?;
         search.push(PressureStep {
             r_out: cfg.r_out,
-            phi,
+            phi: next,
             pressure: p,
             fire_steps: rep.steps(),
         });
         relaxations.push(rep);
     }
+    let (_, p) = last(search);
     if (p - target).abs() <= rel_tol * target {
         return Ok(());
     }

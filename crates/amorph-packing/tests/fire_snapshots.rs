@@ -207,6 +207,59 @@ impl amorph_packing::PackStore for PrepRecorder {
     }
 }
 
+/// The packing's positions and wall radius as bits.
+fn bits(c: &Config) -> Vec<u64> {
+    c.pos
+        .iter()
+        .flat_map(|q| [q.x.to_bits(), q.y.to_bits()])
+        .chain([c.r_out.to_bits()])
+        .collect()
+}
+
+/// Prepares `p` whole, then snapshotted, then resumed from the first snapshot of each
+/// of `stages`, one in the middle and the last: the same packing, search and step
+/// counts every time. Returns the snapshots.
+fn resumes_anywhere(p: &PackParams, stages: &[&str]) -> Vec<amorph_packing::PackSnapshot> {
+    assert!(p.snapshotted());
+    let whole = pack(p, &mut |_| {}).unwrap();
+    let mut rec = PrepRecorder::default();
+    let snapped = amorph_packing::pack_resumable(p, Some(&mut rec), &mut |_| {}).unwrap();
+    assert!(
+        bits(&snapped.config) == bits(&whole.config),
+        "snapshots changed the packing"
+    );
+    assert_eq!(snapped.search, whole.search);
+    let kept: Vec<&str> = rec.kept.iter().map(|s| s.stage.as_str()).collect();
+    let mut picks: Vec<usize> = Vec::new();
+    for st in stages {
+        let k = kept.iter().position(|s| s == st);
+        assert!(k.is_some(), "no snapshot in {st}: {kept:?}");
+        picks.extend(k);
+    }
+    picks.extend([rec.kept.len() / 2, rec.kept.len() - 1]);
+    let steps = |pk: &amorph_packing::Packing| {
+        pk.relaxations
+            .iter()
+            .map(RelaxReport::steps)
+            .collect::<Vec<_>>()
+    };
+    for k in picks {
+        let mut again = PrepRecorder {
+            resume: Some(rec.kept[k].clone()),
+            kept: Vec::new(),
+        };
+        let resumed = amorph_packing::pack_resumable(p, Some(&mut again), &mut |_| {}).unwrap();
+        assert!(
+            bits(&resumed.config) == bits(&whole.config),
+            "resumed from snapshot {k} ({}): another packing",
+            rec.kept[k].stage
+        );
+        assert_eq!(resumed.search, whole.search, "from {}", rec.kept[k].stage);
+        assert_eq!(steps(&resumed), steps(&whole), "from {}", rec.kept[k].stage);
+    }
+    rec.kept
+}
+
 /// The preparation by the enthalpy route, snapshotted in each of its minimisations (the
 /// initial relaxation, the enthalpy minimisation, the relaxation at fixed r_out): it is
 /// the packing of an unsnapshotted `pack`, and so is one resumed from a snapshot taken
@@ -223,60 +276,68 @@ fn a_preparation_resumed_inside_any_minimisation_is_the_uninterrupted_one() {
         pressure_search: amorph_packing::PressureSearch::Enthalpy,
         ..PackParams::default()
     };
-    assert!(p.snapshotted());
-    let whole = pack(&p, &mut |_| {}).unwrap();
-    let bits = |c: &Config| {
-        c.pos
-            .iter()
-            .flat_map(|q| [q.x.to_bits(), q.y.to_bits()])
-            .chain([c.r_out.to_bits()])
-            .collect::<Vec<_>>()
-    };
-    let mut rec = PrepRecorder::default();
-    let snapped = amorph_packing::pack_resumable(&p, Some(&mut rec), &mut |_| {}).unwrap();
-    assert!(
-        bits(&snapped.config) == bits(&whole.config),
-        "snapshots changed the packing"
-    );
-    assert_eq!(snapped.search, whole.search);
-    let stages: Vec<&str> = rec.kept.iter().map(|s| s.stage.as_str()).collect();
     // (the relaxation at fixed r_out after the minimisation takes under 1000 steps here,
     // as it does at N = 80,000, so it has no snapshot of its own)
-    for st in ["initial", "enthalpy 1"] {
-        assert!(stages.contains(&st), "no snapshot in {st}: {stages:?}");
-    }
-    // the first snapshot of each minimisation, one in the middle, and the last
-    let mut picks: Vec<usize> = Vec::new();
-    for st in ["initial", "enthalpy 1", "enthalpy 1 fixed r_out"] {
-        picks.extend(stages.iter().position(|s| *s == st));
-    }
-    picks.extend([rec.kept.len() / 2, rec.kept.len() - 1]);
-    for k in picks {
-        let mut again = PrepRecorder {
-            resume: Some(rec.kept[k].clone()),
-            kept: Vec::new(),
-        };
-        let resumed = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {}).unwrap();
-        assert!(
-            bits(&resumed.config) == bits(&whole.config),
-            "resumed from snapshot {k} ({}): another packing",
-            rec.kept[k].stage
-        );
-        assert_eq!(resumed.search, whole.search, "from {}", rec.kept[k].stage);
-        let steps = |pk: &amorph_packing::Packing| {
-            pk.relaxations
-                .iter()
-                .map(RelaxReport::steps)
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(steps(&resumed), steps(&whole), "from {}", rec.kept[k].stage);
-    }
+    resumes_anywhere(&p, &["initial", "enthalpy 1"]);
     // a preparation the snapshots do not cover ignores the store
-    let bracket = PackParams {
-        pressure_search: amorph_packing::PressureSearch::Bracket,
+    let annealed = PackParams {
+        anneal: Some(amorph_packing::Anneal {
+            cycles: 1,
+            inflation: 0.05,
+        }),
         ..p.clone()
     };
-    assert!(!bracket.snapshotted());
+    assert!(!annealed.snapshotted());
+}
+
+/// The bracket search (the protocol study's preparation, 10–57 min at N = 80,000) is
+/// snapshotted inside each of its relaxations: resumed from any of them it is the
+/// uninterrupted packing, its decisions up to the snapshot replayed; a snapshot whose
+/// search points this search would not have made is refused by name.
+#[test]
+fn a_bracket_search_resumed_inside_any_relaxation_is_the_uninterrupted_one() {
+    let p = PackParams {
+        n: 800,
+        seed: 3,
+        target: Target::Pressure {
+            p: 0.41,
+            rel_tol: 0.01,
+        },
+        pressure_search: amorph_packing::PressureSearch::Bracket,
+        ..PackParams::default()
+    };
+    let kept = resumes_anywhere(&p, &["initial", "P search 1", "P search 2", "P search 3"]);
+    // a later iteration's snapshot, with one of the points before it altered
+    let late = kept
+        .iter()
+        .rev()
+        .find(|s| s.stage.starts_with("P search ") && s.search.len() >= 3)
+        .expect("a snapshot from the third iteration on")
+        .clone();
+    let mut bad = late.clone();
+    bad.search[1].pressure *= 1.5;
+    let mut again = PrepRecorder {
+        resume: Some(bad),
+        kept: Vec::new(),
+    };
+    let e = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("does not belong to this pressure search") && e.contains(&late.stage),
+        "{e}"
+    );
+    // an enthalpy snapshot is not the bracket's
+    let mut other = late;
+    other.stage = "enthalpy 1".into();
+    let mut again = PrepRecorder {
+        resume: Some(other),
+        kept: Vec::new(),
+    };
+    let e = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no such minimisation"), "{e}");
 }
 
 /// Keeps the damped part's snapshots and the FIRE tail's, each FIRE one with the damped
