@@ -445,9 +445,15 @@ impl Ctx<'_, '_> {
             ..self.params.clone()
         };
         same_run(&stored, self.params, true, path)?;
+        let part = match (&p.snapshot.fire, &p.snapshot.dem) {
+            (Some(_), Some(_)) => "in FIRE after the damped part, ",
+            (None, Some(_)) => "in the damped part, ",
+            _ => "",
+        };
         let _ = (self.events)(&CycleEvent::Note(&format!(
-            "stage prepare: resuming the preparation inside its {} minimisation at step {}",
-            p.snapshot.stage, p.snapshot.fire.fire.steps
+            "stage prepare: resuming the preparation inside its {} minimisation ({part}at step {})",
+            p.snapshot.stage,
+            p.snapshot.steps()
         )));
         Ok(Some(p.snapshot))
     }
@@ -921,7 +927,7 @@ pub fn run_cycle(
             let resume_prep = ctx.load_prep_partial(&path)?;
             // the preparation's wall time before a kill, up to its snapshot
             let secs_before = resume_prep.as_ref().map_or(0.0, |s| {
-                s.relaxations.iter().map(|r| r.seconds).sum::<f64>() + s.fire.seconds
+                s.relaxations.iter().map(|r| r.seconds).sum::<f64>() + s.seconds()
             });
             let every_secs = snapshot_secs()?;
             let events = &mut *ctx.events;

@@ -167,6 +167,8 @@ pub(crate) fn enthalpy_search(
                     snap.stage
                 ))
             })?;
+            // both parts of a round are FIRE's
+            snap.fire_only()?;
             (round, snap.p_h, Some((fixed, snap)))
         }
         None => {
@@ -214,7 +216,7 @@ pub(crate) fn enthalpy_search(
             let (mut run, builds_before, seconds_before) = match &here {
                 None => (Fire::new(&params.fire, 2 * n + 2), 0, 0.0),
                 Some((_, snap)) => {
-                    let f = &snap.fire;
+                    let f = snap.fire_only()?;
                     if f.pos.len() != n + 1 || f.r_out != r_out0 || f.r_in != cfg.r_in {
                         return Err(PackingError::BadParameter(format!(
                             "{stage}: the preparation's snapshot does not belong to this minimisation ({} coordinates at r_out = {}, expected {} at {r_out0}); delete the partial checkpoint to prepare again",
@@ -257,7 +259,9 @@ pub(crate) fn enthalpy_search(
                             relaxations: done.clone(),
                             search: found.clone(),
                             p_h,
-                            fire: f.clone(),
+                            compression: Vec::new(),
+                            fire: Some(f.clone()),
+                            dem: None,
                         })
                     };
                     fire_on_pool(
@@ -302,11 +306,13 @@ pub(crate) fn enthalpy_search(
                         relaxations: done.clone(),
                         search: found.clone(),
                         p_h,
-                        fire: f.clone(),
+                        compression: Vec::new(),
+                        fire: Some(f.clone()),
+                        dem: None,
                     })
                 };
                 let snaps = FireSnapshots {
-                    resume: here.and_then(|(fixed, snap)| fixed.then_some(snap.fire)),
+                    resume: here.and_then(|(fixed, snap)| if fixed { snap.fire } else { None }),
                     every_secs,
                     save: &mut save,
                 };

@@ -472,12 +472,13 @@ pub trait PackStore {
     fn every_secs(&self) -> f64;
 }
 
-/// A preparation interrupted inside one of its FIRE minimisations: which one, what it
-/// started from, what was done before it, and FIRE's snapshot inside it.
+/// A preparation interrupted inside one of its minimisations: which one, what it
+/// started from, what was done before it, and the relaxation's snapshot inside it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PackSnapshot {
-    /// The minimisation under way: `initial`, `enthalpy K`, `enthalpy K fixed r_out` or
-    /// (the bracket search) `P search K`.
+    /// The minimisation under way: `initial`, `compress K` (step K of the stepwise
+    /// compression), `enthalpy K`, `enthalpy K fixed r_out` or (the bracket search)
+    /// `P search K`.
     pub stage: String,
     /// The configuration it started from (unused for `initial`: the placement is
     /// redrawn from the seed).
@@ -486,23 +487,58 @@ pub struct PackSnapshot {
     pub relaxations: Vec<RelaxReport>,
     /// The pressure search's steps before it.
     pub search: Vec<PressureStep>,
+    /// The stepwise compression's steps before it (all of them, for a stage of the
+    /// pressure search that follows the compression).
+    #[serde(default)]
+    pub compression: Vec<PressureStep>,
     /// The enthalpy's pressure P_H of the round (enthalpy stages).
     pub p_h: f64,
-    /// FIRE inside it. For `enthalpy K`, `pos` holds the minimisation's coordinates
-    /// (reduced positions, then the wall's coordinate and a zero) and `r_out` the wall
-    /// radius the round started from.
-    pub fire: FireSnapshot,
+    /// FIRE inside it (none while a damped relaxation is in its damped part). For
+    /// `enthalpy K`, `pos` holds the minimisation's coordinates (reduced positions, then
+    /// the wall's coordinate and a zero) and `r_out` the wall radius the round started
+    /// from.
+    #[serde(default)]
+    pub fire: Option<FireSnapshot>,
+    /// The damped part of a relaxation by damped dynamics (`initial` and `compress K`
+    /// of a damped preparation): its last snapshot, kept beside the FIRE tail's after
+    /// the hand-off.
+    #[serde(default)]
+    pub dem: Option<amorph_dynamics::DemSnapshot>,
+}
+
+impl PackSnapshot {
+    /// Steps into its relaxation: the FIRE tail's, else the damped part's.
+    pub fn steps(&self) -> u64 {
+        match (&self.fire, &self.dem) {
+            (Some(f), _) => f.fire.steps,
+            (None, Some(d)) => d.step,
+            (None, None) => 0,
+        }
+    }
+
+    /// Wall seconds into its relaxation.
+    pub fn seconds(&self) -> f64 {
+        self.fire.as_ref().map_or(0.0, |f| f.seconds) + self.dem.as_ref().map_or(0.0, |d| d.seconds)
+    }
+
+    /// FIRE's snapshot of a stage that only FIRE relaxes, or an error naming the stage.
+    pub(crate) fn fire_only(&self) -> Result<&FireSnapshot, PackingError> {
+        self.fire.as_ref().ok_or_else(|| {
+            PackingError::BadParameter(format!(
+                "the preparation's snapshot of {:?} holds no FIRE state; delete the partial checkpoint to prepare again",
+                self.stage
+            ))
+        })
+    }
 }
 
 impl PackParams {
-    /// Whether [`pack_resumable`] snapshots this preparation: FIRE, from random
-    /// placement, to a fixed radius or Φ or to a pressure (by either search), without
-    /// annealing. (The stepwise compression, annealing, damped and L-BFGS preparations
-    /// are redone from the start when interrupted.)
+    /// Whether [`pack_resumable`] snapshots this preparation: FIRE or damped dynamics,
+    /// from random placement or by the stepwise compression, to a fixed radius or Φ or
+    /// to a pressure (by either search), without annealing. (Annealed and L-BFGS
+    /// preparations are redone from the start when interrupted.)
     pub fn snapshotted(&self) -> bool {
-        matches!(self.dynamics, Dynamics::Fire)
-            && matches!(self.route, Route::Random)
-            && self.anneal.is_none()
+        matches!(self.dynamics, Dynamics::Fire | Dynamics::Dem(_)) && self.anneal.is_none()
     }
 }
 
@@ -516,83 +552,103 @@ pub fn pack_resumable(
 ) -> Result<Packing, PackingError> {
     params.validate()?;
     let mut store = store.filter(|_| params.snapshotted());
-    let mut resume = store.as_mut().and_then(|s| s.take());
+    let resume = store.as_mut().and_then(|s| s.take());
     let (r1, r2) = params.radii;
     let r_out0 = params.start_r_out();
     let mut cfg = random_placement(params.n, params.radii, params.r_in, r_out0, params.seed)?;
     let mut relaxations = Vec::new();
-    let mut pre_search = Vec::new();
-    let mut at_round: Option<PackSnapshot> = None;
-    match resume.take() {
-        Some(snap) if snap.stage != "initial" => {
-            // the initial relaxation and what followed were done: start from the
-            // snapshot's minimisation
-            relaxations = snap.relaxations.clone();
-            pre_search = snap.search.clone();
-            at_round = Some(snap);
+    let mut search = Vec::new();
+    let mut compression = Vec::new();
+    // where a resume starts: in the initial relaxation, in step K of the compression, or
+    // in the pressure search (after the compression, if any)
+    let (initial, at_step, at_round) = match resume {
+        None => (None, None, None),
+        Some(snap) if snap.stage == "initial" => (Some(snap), None, None),
+        Some(snap) => {
+            relaxations.clone_from(&snap.relaxations);
+            search.clone_from(&snap.search);
+            compression.clone_from(&snap.compression);
+            cfg = snap.config.clone();
+            match snap
+                .stage
+                .strip_prefix("compress ")
+                .map(str::parse::<usize>)
+            {
+                Some(Ok(k)) if k >= 1 => (None, Some((k, snap)), None),
+                Some(_) => {
+                    return Err(PackingError::BadParameter(format!(
+                        "the preparation's snapshot names the minimisation {:?}, which the compression does not have; delete the partial checkpoint to prepare again",
+                        snap.stage
+                    )));
+                }
+                None => (None, None, Some(snap)),
+            }
         }
-        initial => {
-            let rep = match store.as_mut() {
-                None => relax_dynamics(
+    };
+    if at_step.is_none() && at_round.is_none() {
+        let rep = match store.as_mut() {
+            None => relax_dynamics(
+                &mut cfg,
+                params.contact,
+                &params.fire,
+                &params.dynamics,
+                "initial",
+                progress,
+            )?,
+            Some(st) => {
+                let placed = cfg.clone();
+                let mut adapter = PrepStageStore::new(&mut **st, "initial", &placed, initial);
+                crate::dynamics::relax_dynamics_resumable(
                     &mut cfg,
                     params.contact,
                     &params.fire,
                     &params.dynamics,
                     "initial",
+                    Some(&mut adapter),
                     progress,
-                )?,
-                Some(st) => {
-                    let placed = cfg.clone();
-                    let mut adapter = InitialStore {
-                        store: &mut **st,
-                        resume: initial.map(|s| s.fire),
-                        placed: &placed,
-                    };
-                    crate::dynamics::relax_dynamics_resumable(
-                        &mut cfg,
-                        params.contact,
-                        &params.fire,
-                        &params.dynamics,
-                        "initial",
-                        Some(&mut adapter),
-                        progress,
-                    )?
-                }
-            };
-            relaxations.push(rep.0);
-            // the random start moved every disk far: restore cache order once
-            // (identities are fixed from here on)
-            cfg.sort_spatially(2.0 * r1.max(r2));
-        }
+                )?
+            }
+        };
+        relaxations.push(rep.0);
+        // the random start moved every disk far: restore cache order once
+        // (identities are fixed from here on)
+        cfg.sort_spatially(2.0 * r1.max(r2));
     }
-    let mut compression = Vec::new();
-    if let Route::Compress { step, .. } = params.route {
+    if let Route::Compress { step, .. } = params.route
+        && at_round.is_none()
+    {
+        let st: Option<&mut dyn PackStore> = match store.as_mut() {
+            Some(s) => Some(&mut **s),
+            None => None,
+        };
         compress(
             &mut cfg,
             params,
             step,
-            &mut relaxations,
-            &mut compression,
+            (&mut relaxations, &mut compression),
+            (st, at_step),
             progress,
         )?;
     }
-    let mut search = pre_search;
-    if let Some(snap) = &at_round {
-        // inside the enthalpy route: from the start of the snapshot's minimisation
-        cfg = snap.config.clone();
+    {
+        // the search's snapshots carry the compression before it
+        let mut tagged = store.as_mut().map(|s| Tagged {
+            inner: &mut **s,
+            compression: &compression,
+        });
+        let st: Option<&mut dyn PackStore> = match tagged.as_mut() {
+            Some(t) => Some(t),
+            None => None,
+        };
+        meet_pressure(
+            &mut cfg,
+            params,
+            &mut relaxations,
+            &mut search,
+            (st, at_round),
+            progress,
+        )?;
     }
-    let st: Option<&mut dyn PackStore> = match store.as_mut() {
-        Some(s) => Some(&mut **s),
-        None => None,
-    };
-    meet_pressure(
-        &mut cfg,
-        params,
-        &mut relaxations,
-        &mut search,
-        (st, at_round),
-        progress,
-    )?;
     let mut anneal = Vec::new();
     if let Some(a) = params.anneal {
         let r_in = cfg.r_in;
@@ -604,6 +660,7 @@ pub fn pack_resumable(
                 r_in * (1.0 + a.inflation),
                 &format!("anneal {c} inflated"),
                 &mut relaxations,
+                None,
                 progress,
             )?;
             let after = relax_at(
@@ -612,6 +669,7 @@ pub fn pack_resumable(
                 r_in,
                 &format!("anneal {c} deflated"),
                 &mut relaxations,
+                None,
                 progress,
             )?;
             anneal.push(AnnealStep {
@@ -645,32 +703,95 @@ pub fn pack_resumable(
     })
 }
 
-/// The initial relaxation's snapshots as the preparation's.
-struct InitialStore<'a> {
-    store: &'a mut dyn PackStore,
-    resume: Option<FireSnapshot>,
-    placed: &'a Config,
+/// A [`PackStore`] that puts the compression's steps into every snapshot it keeps.
+struct Tagged<'a> {
+    inner: &'a mut dyn PackStore,
+    compression: &'a [PressureStep],
 }
 
-impl crate::dynamics::SnapshotStore for InitialStore<'_> {
+impl PackStore for Tagged<'_> {
+    fn take(&mut self) -> Option<PackSnapshot> {
+        self.inner.take()
+    }
+    fn save(&mut self, snapshot: &PackSnapshot) -> Result<(), String> {
+        let mut s = snapshot.clone();
+        s.compression = self.compression.to_vec();
+        self.inner.save(&s)
+    }
+    fn every_secs(&self) -> f64 {
+        self.inner.every_secs()
+    }
+}
+
+/// The snapshots of one relaxation of the preparation (the initial one, a compression
+/// step) as the preparation's: FIRE's, the damped part's, and after a hand-off FIRE's
+/// beside the damped part's last (the contract of
+/// [`SnapshotStore`](crate::dynamics::SnapshotStore)).
+struct PrepStageStore<'a> {
+    store: &'a mut dyn PackStore,
+    stage: String,
+    start: &'a Config,
+    relaxations: Vec<RelaxReport>,
+    compression: Vec<PressureStep>,
+    resume: Option<amorph_dynamics::DemSnapshot>,
+    resume_fire: Option<FireSnapshot>,
+    last_dem: Option<amorph_dynamics::DemSnapshot>,
+}
+
+impl<'a> PrepStageStore<'a> {
+    /// For the relaxation `stage` from `start`, resuming inside `resume` (a snapshot of
+    /// that stage), with nothing finished before it.
+    fn new(
+        store: &'a mut dyn PackStore,
+        stage: &str,
+        start: &'a Config,
+        resume: Option<PackSnapshot>,
+    ) -> Self {
+        let (resume, resume_fire) = resume.map_or((None, None), |s| (s.dem, s.fire));
+        PrepStageStore {
+            store,
+            stage: stage.into(),
+            start,
+            relaxations: Vec::new(),
+            compression: Vec::new(),
+            resume,
+            resume_fire,
+            last_dem: None,
+        }
+    }
+
+    fn write(
+        &mut self,
+        dem: Option<amorph_dynamics::DemSnapshot>,
+        fire: Option<FireSnapshot>,
+    ) -> Result<(), String> {
+        self.store.save(&PackSnapshot {
+            stage: self.stage.clone(),
+            config: self.start.clone(),
+            relaxations: self.relaxations.clone(),
+            search: Vec::new(),
+            compression: self.compression.clone(),
+            p_h: 0.0,
+            fire,
+            dem,
+        })
+    }
+}
+
+impl crate::dynamics::SnapshotStore for PrepStageStore<'_> {
     fn take(&mut self) -> Option<amorph_dynamics::DemSnapshot> {
-        None
-    }
-    fn save(&mut self, _: &amorph_dynamics::DemSnapshot) -> Result<(), String> {
-        Err("a snapshotted preparation relaxes by FIRE".into())
-    }
-    fn take_fire(&mut self) -> Option<FireSnapshot> {
+        self.last_dem.clone_from(&self.resume);
         self.resume.take()
     }
+    fn save(&mut self, s: &amorph_dynamics::DemSnapshot) -> Result<(), String> {
+        self.last_dem = Some(s.clone());
+        self.write(Some(s.clone()), None)
+    }
+    fn take_fire(&mut self) -> Option<FireSnapshot> {
+        self.resume_fire.take()
+    }
     fn save_fire(&mut self, fire: &FireSnapshot) -> Result<(), String> {
-        self.store.save(&PackSnapshot {
-            stage: "initial".into(),
-            config: self.placed.clone(),
-            relaxations: Vec::new(),
-            search: Vec::new(),
-            p_h: 0.0,
-            fire: fire.clone(),
-        })
+        self.write(self.last_dem.clone(), Some(fire.clone()))
     }
     fn every_secs(&self) -> f64 {
         self.store.every_secs()
@@ -716,23 +837,25 @@ fn meet_pressure(
     Ok(())
 }
 
-/// Set the central disk's radius, relax with the preparation's dynamics, record the
-/// relaxation; the relaxed state's observables.
+/// Set the central disk's radius, relax with the preparation's dynamics (keeping its
+/// snapshots in `store`, if any), record the relaxation; the relaxed state's observables.
 fn relax_at(
     cfg: &mut Config,
     params: &PackParams,
     r_in: f64,
     stage: &str,
     relaxations: &mut Vec<RelaxReport>,
+    store: Option<&mut dyn crate::dynamics::SnapshotStore>,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Observables, PackingError> {
     cfg.r_in = r_in;
-    let (rep, _) = relax_dynamics(
+    let (rep, _) = crate::dynamics::relax_dynamics_resumable(
         cfg,
         params.contact,
         &params.fire,
         &params.dynamics,
         stage,
+        store,
         progress,
     )?;
     relaxations.push(rep);
@@ -741,13 +864,15 @@ fn relax_at(
 
 /// The stepwise compression of [`Route::Compress`]: move the wall inward by `step`,
 /// relax, until the target radius (the last step lands on it exactly) or, for a
-/// pressure target, until the relaxed pressure exceeds the target.
+/// pressure target, until the relaxed pressure exceeds the target. Each step's
+/// relaxation keeps its snapshots in `store`; `resume` (step K and its snapshot; `cfg`,
+/// `relaxations` and `steps` are then the snapshot's) continues inside step K.
 fn compress(
     cfg: &mut Config,
     params: &PackParams,
     step: f64,
-    relaxations: &mut Vec<RelaxReport>,
-    steps: &mut Vec<PressureStep>,
+    (relaxations, steps): (&mut Vec<RelaxReport>, &mut Vec<PressureStep>),
+    (mut store, mut resume): (Option<&mut dyn PackStore>, Option<(usize, PackSnapshot)>),
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(), PackingError> {
     let end = match params.target {
@@ -762,8 +887,33 @@ fn compress(
     let (r1, r2) = params.radii;
     let floor = r_out_for_phi(cfg.disk_area(), cfg.r_in, 1.0).max(cfg.r_in + 2.0 * r1.max(r2));
     let mut k = 0usize;
+    if let Some((at, snap)) = &resume {
+        // the snapshot's configuration is step K's start: check that this compression
+        // makes that step
+        let before = if *at == 1 {
+            params.start_r_out()
+        } else {
+            steps.last().map_or(f64::NAN, |s| s.r_out)
+        };
+        let next = (before - step).max(end);
+        if steps.len() + 1 != *at || next.to_bits() != cfg.r_out.to_bits() {
+            return Err(PackingError::BadParameter(format!(
+                "the preparation's snapshot ({:?}, {} steps before it, r_out = {}) does not belong to this compression (step {} goes to r_out = {next}); delete the partial checkpoint to prepare again",
+                snap.stage,
+                steps.len(),
+                cfg.r_out,
+                steps.len() + 1
+            )));
+        }
+        k = at - 1;
+    }
     loop {
-        let next = (cfg.r_out - step).max(end);
+        let resuming = resume.take();
+        let next = if resuming.is_some() {
+            cfg.r_out
+        } else {
+            (cfg.r_out - step).max(end)
+        };
         if next <= floor {
             return Err(PackingError::BadParameter(format!(
                 "the stepwise compression reached Φ = 1 (r_out = {:.4}) without reaching the target pressure {target_p}",
@@ -775,14 +925,19 @@ fn compress(
         let r_in = cfg.r_in;
         let t0 = std::time::Instant::now();
         let before = relaxations.len();
-        let pressure = match relax_at(
-            cfg,
-            params,
-            r_in,
-            &format!("compress {k}"),
-            relaxations,
-            progress,
-        ) {
+        let stage = format!("compress {k}");
+        let start = cfg.clone();
+        let mut adapter = store.as_mut().map(|st| {
+            let mut a = PrepStageStore::new(&mut **st, &stage, &start, resuming.map(|r| r.1));
+            a.relaxations.clone_from(relaxations);
+            a.compression.clone_from(steps);
+            a
+        });
+        let st: Option<&mut dyn crate::dynamics::SnapshotStore> = match adapter.as_mut() {
+            Some(a) => Some(a),
+            None => None,
+        };
+        let pressure = match relax_at(cfg, params, r_in, &stage, relaxations, st, progress) {
             Ok(o) => o.pressure,
             // At the step where the packing jams FIRE slows down without bound (docs/results.md:
             // 10⁶ steps left F_max at 4·10⁻⁵–1.6·10⁻³ on four seeds of six at N = 10,000).
@@ -1010,7 +1165,7 @@ fn pressure_search(
                     )));
                 }
             }
-            (k, Some(snap.fire))
+            (k, Some(snap.fire_only()?.clone()))
         }
     };
     let last = |search: &[PressureStep]| {
@@ -1049,7 +1204,9 @@ fn pressure_search(
                         relaxations: done.clone(),
                         search: found.clone(),
                         p_h: 0.0,
-                        fire: f.clone(),
+                        compression: Vec::new(),
+                        fire: Some(f.clone()),
+                        dem: None,
                     })
                 };
                 let snaps = FireSnapshots {

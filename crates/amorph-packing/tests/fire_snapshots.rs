@@ -216,10 +216,15 @@ fn bits(c: &Config) -> Vec<u64> {
         .collect()
 }
 
-/// Prepares `p` whole, then snapshotted, then resumed from the first snapshot of each
-/// of `stages`, one in the middle and the last: the same packing, search and step
-/// counts every time. Returns the snapshots.
-fn resumes_anywhere(p: &PackParams, stages: &[&str]) -> Vec<amorph_packing::PackSnapshot> {
+/// Prepares `p` whole, then snapshotted, then resumed from the first snapshot of every
+/// stage it kept (`stages` among them), from `extra` (made from the kept snapshots),
+/// from one in the middle and from the last: the same packing, search, compression and
+/// step counts every time. Returns the snapshots.
+fn resumes_anywhere(
+    p: &PackParams,
+    stages: &[&str],
+    extra: &dyn Fn(&[amorph_packing::PackSnapshot]) -> Vec<amorph_packing::PackSnapshot>,
+) -> Vec<amorph_packing::PackSnapshot> {
     assert!(p.snapshotted());
     let whole = pack(p, &mut |_| {}).unwrap();
     let mut rec = PrepRecorder::default();
@@ -229,33 +234,45 @@ fn resumes_anywhere(p: &PackParams, stages: &[&str]) -> Vec<amorph_packing::Pack
         "snapshots changed the packing"
     );
     assert_eq!(snapped.search, whole.search);
+    assert_eq!(snapped.compression, whole.compression);
     let kept: Vec<&str> = rec.kept.iter().map(|s| s.stage.as_str()).collect();
-    let mut picks: Vec<usize> = Vec::new();
     for st in stages {
-        let k = kept.iter().position(|s| s == st);
-        assert!(k.is_some(), "no snapshot in {st}: {kept:?}");
-        picks.extend(k);
+        assert!(kept.contains(st), "no snapshot in {st}: {kept:?}");
     }
-    picks.extend([rec.kept.len() / 2, rec.kept.len() - 1]);
+    let mut picks: Vec<amorph_packing::PackSnapshot> = Vec::new();
+    for (k, st) in kept.iter().enumerate() {
+        if kept[..k].iter().all(|s| s != st) {
+            picks.push(rec.kept[k].clone());
+        }
+    }
+    picks.extend(extra(&rec.kept));
+    picks.push(rec.kept[rec.kept.len() / 2].clone());
+    picks.push(rec.kept[rec.kept.len() - 1].clone());
     let steps = |pk: &amorph_packing::Packing| {
         pk.relaxations
             .iter()
             .map(RelaxReport::steps)
             .collect::<Vec<_>>()
     };
-    for k in picks {
+    for snap in picks {
+        let what = format!(
+            "{} (FIRE {}, damped {})",
+            snap.stage,
+            snap.fire.is_some(),
+            snap.dem.is_some()
+        );
         let mut again = PrepRecorder {
-            resume: Some(rec.kept[k].clone()),
+            resume: Some(snap),
             kept: Vec::new(),
         };
         let resumed = amorph_packing::pack_resumable(p, Some(&mut again), &mut |_| {}).unwrap();
         assert!(
             bits(&resumed.config) == bits(&whole.config),
-            "resumed from snapshot {k} ({}): another packing",
-            rec.kept[k].stage
+            "resumed from {what}: another packing"
         );
-        assert_eq!(resumed.search, whole.search, "from {}", rec.kept[k].stage);
-        assert_eq!(steps(&resumed), steps(&whole), "from {}", rec.kept[k].stage);
+        assert_eq!(resumed.search, whole.search, "from {what}");
+        assert_eq!(resumed.compression, whole.compression, "from {what}");
+        assert_eq!(steps(&resumed), steps(&whole), "from {what}");
     }
     rec.kept
 }
@@ -278,7 +295,7 @@ fn a_preparation_resumed_inside_any_minimisation_is_the_uninterrupted_one() {
     };
     // (the relaxation at fixed r_out after the minimisation takes under 1000 steps here,
     // as it does at N = 80,000, so it has no snapshot of its own)
-    resumes_anywhere(&p, &["initial", "enthalpy 1"]);
+    resumes_anywhere(&p, &["initial", "enthalpy 1"], &|_| Vec::new());
     // a preparation the snapshots do not cover ignores the store
     let annealed = PackParams {
         anneal: Some(amorph_packing::Anneal {
@@ -306,7 +323,11 @@ fn a_bracket_search_resumed_inside_any_relaxation_is_the_uninterrupted_one() {
         pressure_search: amorph_packing::PressureSearch::Bracket,
         ..PackParams::default()
     };
-    let kept = resumes_anywhere(&p, &["initial", "P search 1", "P search 2", "P search 3"]);
+    let kept = resumes_anywhere(
+        &p,
+        &["initial", "P search 1", "P search 2", "P search 3"],
+        &|_| Vec::new(),
+    );
     // a later iteration's snapshot, with one of the points before it altered
     let late = kept
         .iter()
@@ -338,6 +359,111 @@ fn a_bracket_search_resumed_inside_any_relaxation_is_the_uninterrupted_one() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("no such minimisation"), "{e}");
+}
+
+/// The research line's stepwise compression (50 min per seed at N = 10,000 with its
+/// damped steps) is snapshotted inside each step, and the pressure search after it
+/// carries the compression's steps: resumed from any of them it is the uninterrupted
+/// packing. FIRE steps, then the bracket search.
+#[test]
+fn a_compression_resumed_inside_any_step_is_the_uninterrupted_one() {
+    let p = PackParams {
+        n: 400,
+        seed: 2,
+        target: Target::Pressure {
+            p: 2.0,
+            rel_tol: 0.01,
+        },
+        route: amorph_packing::Route::Compress {
+            step: 0.05,
+            phi_dilute: 0.80,
+        },
+        pressure_search: amorph_packing::PressureSearch::Bracket,
+        ..PackParams::default()
+    };
+    let kept = resumes_anywhere(&p, &["initial", "compress 1", "P search 1"], &|_| {
+        Vec::new()
+    });
+    let search = kept.iter().find(|s| s.stage == "P search 1").unwrap();
+    assert!(
+        !search.compression.is_empty(),
+        "the search's snapshots carry the compression"
+    );
+    // a step's snapshot with a step of the compression before it dropped is refused
+    let mut bad = kept
+        .iter()
+        .rev()
+        .find(|s| s.stage.starts_with("compress ") && s.compression.len() >= 2)
+        .expect("a snapshot from the third step on")
+        .clone();
+    bad.compression.pop();
+    let mut again = PrepRecorder {
+        resume: Some(bad),
+        kept: Vec::new(),
+    };
+    let e = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("does not belong to this compression"), "{e}");
+}
+
+/// A compression whose steps are relaxed by damped dynamics handing off to FIRE (the
+/// research line's preparation): resumed in the damped part, in the FIRE tail with the
+/// damped end state, and in the tail without it (the dynamics rerun), it is the
+/// uninterrupted packing.
+#[test]
+fn a_damped_compression_resumed_in_either_part_is_the_uninterrupted_one() {
+    let p = PackParams {
+        n: 200,
+        seed: 2,
+        target: Target::Pressure {
+            p: 5.0,
+            rel_tol: 0.02,
+        },
+        route: amorph_packing::Route::Compress {
+            step: 0.05,
+            phi_dilute: 0.78,
+        },
+        dynamics: Dynamics::Dem(amorph_packing::DemRelax {
+            params: amorph_packing::DemParams {
+                dt: 5e-4,
+                gamma_n: 500.0,
+                gamma_viscous: 0.4,
+                limit_damping: false,
+            },
+            // an early hand-off (after 3000 steps or at rest), so that FIRE's tails are
+            // long enough to be snapshotted
+            handoff: Some(amorph_packing::Handoff {
+                after_steps: 3000,
+                ..amorph_packing::Handoff::default()
+            }),
+            ..amorph_packing::DemRelax::default()
+        }),
+        // and a short FIRE step, for the same reason
+        fire: FireParams {
+            dt_start: 0.002,
+            dt_max: 0.005,
+            ..FireParams::default()
+        },
+        ..PackParams::default()
+    };
+    let pick = |kept: &[amorph_packing::PackSnapshot]| {
+        let step = |s: &amorph_packing::PackSnapshot| s.stage.starts_with("compress ");
+        let dem_only = kept
+            .iter()
+            .rfind(|s| step(s) && s.dem.is_some() && s.fire.is_none())
+            .expect("a snapshot in a step's damped part")
+            .clone();
+        let tail = kept
+            .iter()
+            .rfind(|s| step(s) && s.dem.is_some() && s.fire.is_some())
+            .expect("a snapshot in a step's FIRE tail")
+            .clone();
+        let mut tail_alone = tail.clone();
+        tail_alone.dem = None;
+        vec![dem_only, tail, tail_alone]
+    };
+    resumes_anywhere(&p, &["initial", "compress 1"], &pick);
 }
 
 /// Keeps the damped part's snapshots and the FIRE tail's, each FIRE one with the damped
