@@ -260,6 +260,83 @@ fn groups() -> Vec<Group> {
     g
 }
 
+/// The group a check group is measured against, on the same packings: the paired table
+/// of [`paired_table`] compares the two seed by seed.
+fn partner(name: &str) -> Option<&'static str> {
+    match name {
+        "fire-qs10" | "fire-qs100" | "fire-adapt" => Some("fire"),
+        "visc-1-late" | "visc-1-dt2.5e-4" => Some("visc-1"),
+        "research-dt5e-4" | "research-dt1e-5" => Some("research"),
+        _ => None,
+    }
+}
+
+/// For each chosen check group whose partner ([`partner`]) is chosen too, and each ε:
+/// the runs of both on the same seeds (the same prepared packing), the mean ± standard
+/// error of the difference of ΔE % and of ΔP % (group minus partner), on how many seeds
+/// ΔE has the same sign and agrees to 0.5 points, and the runs. Empty when no pair has
+/// a seed in common.
+fn paired_table(chosen: &[&Group], rows: &[RunRow], inflations: &[f64]) -> String {
+    let mut md = String::new();
+    for g in chosen {
+        let Some(p) = partner(g.name) else { continue };
+        if !chosen.iter().any(|c| c.name == p) {
+            continue;
+        }
+        for &eps in inflations {
+            let mut pairs: Vec<(u64, &RunRow, &RunRow)> = rows
+                .iter()
+                .filter(|r| r.group == g.name && r.eps == eps)
+                .filter_map(|r| {
+                    rows.iter()
+                        .find(|q| q.group == p && q.eps == eps && q.seed == r.seed)
+                        .map(|q| (r.seed, r, q))
+                })
+                .collect();
+            if pairs.is_empty() {
+                continue;
+            }
+            pairs.sort_by_key(|x| x.0);
+            let d_e: Vec<f64> = pairs
+                .iter()
+                .map(|(_, r, q)| r.delta_e_percent - q.delta_e_percent)
+                .collect();
+            let d_p: Vec<f64> = pairs
+                .iter()
+                .map(|(_, r, q)| r.delta_p_percent - q.delta_p_percent)
+                .collect();
+            let same_sign = pairs
+                .iter()
+                .filter(|(_, r, q)| (r.delta_e_percent >= 0.0) == (q.delta_e_percent >= 0.0))
+                .count();
+            let close = d_e.iter().filter(|d| d.abs() <= 0.5).count();
+            let runs = pairs
+                .iter()
+                .map(|(s, r, q)| {
+                    format!("{s}: {:.2} / {:.2}", r.delta_e_percent, q.delta_e_percent)
+                })
+                .collect::<Vec<_>>()
+                .join("; ");
+            let _ = writeln!(
+                md,
+                "| {} | {p} | {eps} | {} | {} | {} | {same_sign}/{} | {close}/{} | {runs} |",
+                g.name,
+                pairs.len(),
+                fmt_ms(&d_e, 2),
+                fmt_ms(&d_p, 2),
+                pairs.len(),
+                pairs.len()
+            );
+        }
+    }
+    if md.is_empty() {
+        return md;
+    }
+    format!(
+        "\nPaired by seed (the same prepared packing): the check group minus the group it checks.\n\n| group | against | ε | seeds | ΔE % difference | ΔP % difference | same sign of ΔE | within 0.5 points | ΔE % per seed (group / against) |\n|---|---|---|---|---|---|---|---|---|\n{md}"
+    )
+}
+
 /// One run's numbers for the tables.
 #[derive(Clone, Debug)]
 struct RunRow {
@@ -804,6 +881,7 @@ fn write_tables(
             csv.push_str(&line);
         }
     }
+    md.push_str(&paired_table(chosen, rows, &args.inflations));
     if !failed.is_empty() {
         md.push_str("\nFailed runs (not in the table; delete the run's `failed.txt` to retry):\n");
         for (g, seed, why) in failed {
@@ -999,6 +1077,43 @@ mod tests {
         let bad = text.replacen("0.1631521931646821", "x", 1);
         let e = format!("{:#}", parse_runs(&bad).unwrap_err());
         assert!(e.contains("line 2, field 4"), "{e}");
+    }
+
+    #[test]
+    fn a_check_group_is_paired_with_its_partner_seed_by_seed() {
+        let gs = groups();
+        let chosen: Vec<&Group> = gs
+            .iter()
+            .filter(|g| ["visc-1", "visc-1-dt2.5e-4", "fire"].contains(&g.name))
+            .collect();
+        let rows = vec![
+            row("visc-1", 1, 0.05, 1.0, 0.0),
+            row("visc-1", 2, 0.05, 9.0, 0.0),
+            row("visc-1", 3, 0.05, -2.0, 0.0),
+            row("visc-1-dt2.5e-4", 1, 0.05, 1.3, 0.0),
+            row("visc-1-dt2.5e-4", 2, 0.05, 5.0, 0.0),
+            row("visc-1-dt2.5e-4", 3, 0.05, 2.0, 0.0),
+            // a seed its partner lacks is not paired
+            row("visc-1-dt2.5e-4", 4, 0.05, 50.0, 0.0),
+            row("fire", 1, 0.05, 0.5, 0.0),
+        ];
+        let md = paired_table(&chosen, &rows, &[0.05, 0.25]);
+        // differences 0.3, −4, 4: mean 0.1, SE = sd/√3 with sd = √((0.04 + 16.81 + 15.21)/2)
+        let se = ((0.04f64 + 16.81 + 15.21) / 2.0).sqrt() / 3f64.sqrt();
+        let want = format!(
+            "| visc-1-dt2.5e-4 | visc-1 | 0.05 | 3 | 0.10 ± {se:.2} | 0.05 ± {:.2} | 2/3 | 1/3 | 1: 1.30 / 1.00; 2: 5.00 / 9.00; 3: 2.00 / -2.00 |",
+            se / 2.0
+        );
+        assert!(md.contains(&want), "{md}\nwanted {want}");
+        // one line: no ε = 0.25 runs, and fire checks nothing
+        assert_eq!(
+            md.lines().filter(|l| l.starts_with("| visc")).count(),
+            1,
+            "{md}"
+        );
+        // without its partner among the chosen groups, no table
+        let alone: Vec<&Group> = gs.iter().filter(|g| g.name == "visc-1-dt2.5e-4").collect();
+        assert!(paired_table(&alone, &rows, &[0.05]).is_empty());
     }
 
     #[test]
