@@ -340,3 +340,105 @@ fn the_adaptive_time_step_flag_reaches_fire() {
         "{err}"
     );
 }
+
+/// `amorph pack` killed (kill -9) in the middle of its preparation resumes with
+/// `--resume` from its partial file to the packing of an uninterrupted run; without
+/// `--resume`, or with other parameters, the partial file is refused by name and kept.
+#[test]
+fn a_killed_pack_resumes_to_the_same_packing() {
+    let d = dir("killed-pack");
+    // the bracket search: several relaxations, so the kill lands inside one of them
+    let base = [
+        "pack",
+        "--n",
+        "1500",
+        "--pressure",
+        "0.41",
+        "--seed",
+        "3",
+        "--pressure-search",
+        "bracket",
+        "-q",
+        "-o",
+    ];
+    let whole = d.join("whole.cbor");
+    let o = amorph(&[&base[..], &[whole.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        !d.join("whole.cbor.partial.cbor").exists(),
+        "a finished preparation leaves no partial file"
+    );
+
+    let out = d.join("killed.cbor");
+    let partial = d.join("killed.cbor.partial.cbor");
+    let args = [&base[..], &[out.to_str().unwrap()]].concat();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(&args)
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // kill once the partial file has been rewritten a few times (past the initial
+    // relaxation's first thousand steps)
+    let t0 = std::time::Instant::now();
+    let mut writes = 0;
+    let mut last = None;
+    while writes < 6 {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the preparation ended before it was killed"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no partial file after 300 s");
+        let m = std::fs::metadata(&partial).and_then(|m| m.modified()).ok();
+        if m.is_some() && m != last {
+            writes += 1;
+            last = m;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(partial.exists() && !out.exists());
+
+    // without --resume: refused, the partial file kept
+    let o = amorph(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("--resume") && err.contains("killed.cbor.partial.cbor"),
+        "{err}"
+    );
+    assert!(partial.exists());
+    // with other parameters: refused, naming the difference
+    let mut other = args.clone();
+    other[4] = "0.42";
+    other.push("--resume");
+    let o = amorph(&other);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("target"), "{err}");
+    assert!(partial.exists());
+
+    // resumed: the same packing, and no partial file left
+    let mut again = args.clone();
+    again.retain(|a| *a != "-q");
+    again.push("--resume");
+    let o = Command::new(env!("CARGO_BIN_EXE_amorph"))
+        .args(&again)
+        .env("AMORPH_SNAPSHOT_SECS", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("resuming the preparation inside its"), "{err}");
+    assert!(!partial.exists());
+    let bits = |p: &Path| {
+        let c = amorph_io::read_any(p, None).unwrap().config;
+        c.pos
+            .iter()
+            .flat_map(|q| [q.x.to_bits(), q.y.to_bits()])
+            .chain([c.r_out.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    assert!(bits(&out) == bits(&whole), "the resumed packing differs");
+}

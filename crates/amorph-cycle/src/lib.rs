@@ -57,5 +57,5 @@ pub use amorph_packing::{
 pub use fields::{Fields, polar_profile, rattler_mask};
 pub use run::{
     CycleError, CycleEvent, CycleParams, CycleRecord, CycleResults, MAX_CYCLES, REARRANGED_RADII,
-    is_run_directory, rearranged_fraction, run_cycle, stage_tag, validate,
+    is_run_directory, pack_with_partial, rearranged_fraction, run_cycle, stage_tag, validate,
 };

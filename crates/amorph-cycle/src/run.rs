@@ -385,6 +385,74 @@ impl PackStore for PrepStore<'_> {
     }
 }
 
+/// A preparation outside a cycle that survives a kill (`amorph pack --resume`): it keeps
+/// its snapshots, every `AMORPH_SNAPSHOT_SECS` seconds (default 300), in `partial` (the
+/// file format of a cycle's `checkpoints/prepared.partial.cbor`), continues from that
+/// file when `resume` is set, and removes it once the packing is made. The packing is
+/// bitwise the one uninterrupted [`amorph_packing::pack`] makes. A partial file left
+/// without `resume` is an error (it is not overwritten), and so is one of other
+/// parameters (naming the differences). A preparation that is not snapshotted
+/// ([`PackParams::snapshotted`]) writes no partial file. `note` hears what a resume
+/// continues.
+pub fn pack_with_partial(
+    pack: &PackParams,
+    partial: &Path,
+    resume: bool,
+    note: &mut dyn FnMut(&str),
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Packing, CycleError> {
+    let every_secs = snapshot_secs()?;
+    let snapshot = if partial.exists() {
+        if !resume {
+            return Err(CycleError::Directory(format!(
+                "{} holds an interrupted preparation: pass --resume to continue it, or delete it to start again",
+                partial.display()
+            )));
+        }
+        let p: PrepPartial =
+            io::read_cbor_versioned(partial, PREP_PARTIAL_KIND, PREP_PARTIAL_VERSION)?;
+        let wrap = |pack: &PackParams| CycleParams {
+            pack: pack.clone(),
+            ..CycleParams::default()
+        };
+        same_run(&wrap(&p.pack), &wrap(pack), true, partial)?;
+        note(&format!(
+            "resuming the preparation inside its {} minimisation ({}at step {})",
+            p.snapshot.stage,
+            prep_part(&p.snapshot),
+            p.snapshot.steps()
+        ));
+        Some(p.snapshot)
+    } else {
+        None
+    };
+    let mut store = PrepStore {
+        path: partial.to_path_buf(),
+        every_secs,
+        resume: snapshot,
+        pack,
+    };
+    let pk = pack_resumable(pack, Some(&mut store), progress).map_err(|e| CycleError::Packing {
+        stage: "prepare".into(),
+        error: e,
+    })?;
+    if partial.exists() {
+        std::fs::remove_file(partial).map_err(|e| {
+            CycleError::Directory(format!("cannot remove {}: {e}", partial.display()))
+        })?;
+    }
+    Ok(pk)
+}
+
+/// Which part of a damped relaxation a preparation's snapshot is in, for the resume note.
+fn prep_part(s: &PackSnapshot) -> &'static str {
+    match (&s.fire, &s.dem) {
+        (Some(_), Some(_)) => "in FIRE after the damped part, ",
+        (None, Some(_)) => "in the damped part, ",
+        _ => "",
+    }
+}
+
 struct Ctx<'a, 'b> {
     params: &'a CycleParams,
     dir: PathBuf,
@@ -445,14 +513,10 @@ impl Ctx<'_, '_> {
             ..self.params.clone()
         };
         same_run(&stored, self.params, true, path)?;
-        let part = match (&p.snapshot.fire, &p.snapshot.dem) {
-            (Some(_), Some(_)) => "in FIRE after the damped part, ",
-            (None, Some(_)) => "in the damped part, ",
-            _ => "",
-        };
         let _ = (self.events)(&CycleEvent::Note(&format!(
-            "stage prepare: resuming the preparation inside its {} minimisation ({part}at step {})",
+            "stage prepare: resuming the preparation inside its {} minimisation ({}at step {})",
             p.snapshot.stage,
+            prep_part(&p.snapshot),
             p.snapshot.steps()
         )));
         Ok(Some(p.snapshot))

@@ -68,9 +68,25 @@ pub struct PackArgs {
     /// Stepwise compression, annealing, the wall's stiffness.
     #[command(flatten)]
     pub prep: super::prep::PrepArgs,
+    /// Continue an interrupted preparation from its partial file, `OUTPUT.partial.cbor`:
+    /// a preparation keeps its state there every `AMORPH_SNAPSHOT_SECS` seconds (default
+    /// 300) and removes it when done, so a killed one resumes where it was, to the same
+    /// packing. Without --resume a partial file left behind is an error, not overwritten.
+    #[arg(long)]
+    pub resume: bool,
     /// No progress output and no summary.
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+/// Where `amorph pack -o OUTPUT` keeps an unfinished preparation (none for stdout).
+pub fn partial_path(output: &std::path::Path) -> Option<PathBuf> {
+    if amorph_io::is_stdout(output) {
+        return None;
+    }
+    let mut name = output.as_os_str().to_os_string();
+    name.push(".partial.cbor");
+    Some(PathBuf::from(name))
 }
 
 /// Run `amorph pack`.
@@ -114,19 +130,51 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         params.memory_estimate() as f64,
     )?;
     common::check_output(&args.output)?;
+    let partial = partial_path(&args.output);
+    if args.resume && partial.is_none() {
+        anyhow::bail!(
+            "--resume needs an output file (its partial file sits beside it), not stdout"
+        );
+    }
     let mut progress = ProgressSink::new(args.quiet);
-    let packing = pack(&params, &mut |p| progress.update(p));
+    let packing = match &partial {
+        None => pack(&params, &mut |p| progress.update(p)).map_err(|e| {
+            // the message is formatted here (not chained) because the packing error
+            // already carries its cause in its own message
+            anyhow::anyhow!(
+                "packing N = {} disks (seed {}) failed, nothing written: {e}{}",
+                args.n,
+                args.seed,
+                common::relax_advice(&e)
+            )
+        }),
+        Some(path) => {
+            let quiet = args.quiet;
+            let mut note = |m: &str| {
+                if !quiet {
+                    eprintln!("{m}");
+                }
+            };
+            amorph_cycle::pack_with_partial(&params, path, args.resume, &mut note, &mut |p| {
+                progress.update(p)
+            })
+            .map_err(|e| match e {
+                amorph_cycle::CycleError::Packing { error, .. } => anyhow::anyhow!(
+                    "packing N = {} disks (seed {}) failed, nothing written: {error}{}",
+                    args.n,
+                    args.seed,
+                    common::relax_advice(&error)
+                ),
+                e => anyhow::anyhow!(
+                    "packing N = {} disks (seed {}): {e}; nothing computed",
+                    args.n,
+                    args.seed
+                ),
+            })
+        }
+    };
     progress.finish();
-    // the message is formatted here (not chained) because the packing error already
-    // carries its cause in its own message
-    let packing = packing.map_err(|e| {
-        anyhow::anyhow!(
-            "packing N = {} disks (seed {}) failed, nothing written: {e}{}",
-            args.n,
-            args.seed,
-            common::relax_advice(&e)
-        )
-    })?;
+    let packing = packing?;
     let mut meta = Metadata {
         seed: Some(args.seed),
         n: Some(args.n),
