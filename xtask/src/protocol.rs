@@ -74,6 +74,20 @@ pub struct ProtocolArgs {
     /// Stiffness of the outer wall as a multiple of k_n (the research line's: 5).
     #[arg(long, default_value_t = 1.0)]
     wall_kn_factor: f64,
+    /// Time step of the `compress-dem` preparation's damped steps (the research line's
+    /// 10⁻⁵; 5·10⁻⁴ is stable with the 5× wall and takes a fifth of the default's steps).
+    #[arg(long, default_value_t = 1e-4, value_parser = positive_dt)]
+    prep_dt: f64,
+}
+
+/// A time step: a finite number > 0.
+fn positive_dt(v: &str) -> Result<f64, String> {
+    match v.trim().parse::<f64>() {
+        Ok(x) if x > 0.0 && x.is_finite() => Ok(x),
+        _ => Err(format!(
+            "{v:?} is not a time step: give a finite number > 0, e.g. 5e-4"
+        )),
+    }
 }
 
 impl ProtocolArgs {
@@ -88,6 +102,9 @@ impl ProtocolArgs {
         if self.wall_kn_factor != 1.0 {
             let _ = write!(v, "-wall{}", self.wall_kn_factor);
         }
+        if self.prep == "compress-dem" && self.prep_dt != 1e-4 {
+            let _ = write!(v, "-dt{:e}", self.prep_dt);
+        }
         v
     }
 
@@ -100,7 +117,7 @@ impl ProtocolArgs {
                     phi_dilute: 0.80,
                 };
                 if self.prep == "compress-dem" {
-                    pack.dynamics = dem(1e-4, 500.0, 0.4, Handoff::default());
+                    pack.dynamics = dem(self.prep_dt, 500.0, 0.4, Handoff::default());
                 }
             }
             "anneal" => {
@@ -446,6 +463,11 @@ fn check_seed_range(seed_from: u64, seeds: u64) -> anyhow::Result<()> {
 pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let n = args.n.unwrap_or(if args.full { 80_000 } else { 10_000 });
     check_seed_range(args.seed_from, args.seeds)?;
+    if args.prep_dt != 1e-4 && args.prep != "compress-dem" {
+        anyhow::bail!(
+            "--prep-dt sets the time step of the damped preparation: give it with --prep compress-dem"
+        );
+    }
     let all = groups();
     let chosen: Vec<&Group> = match &args.groups {
         Some(names) => {
@@ -811,8 +833,15 @@ fn write_tables(
     let stem = stem(n, args);
     amorph_io::write_atomic(&out.join(format!("{stem}-runs.csv")), runs.as_bytes())?;
     let mut md = format!(
-        "# Protocol study: N = {n}, P = {}, preparation {}, wall k_n × {}, mean ± standard error over seeds\n\n",
-        args.pressure, args.prep, args.wall_kn_factor
+        "# Protocol study: N = {n}, P = {}, preparation {}{}, wall k_n × {}, mean ± standard error over seeds\n\n",
+        args.pressure,
+        args.prep,
+        if args.prep == "compress-dem" {
+            format!(" (dt = {:e})", args.prep_dt)
+        } else {
+            String::new()
+        },
+        args.wall_kn_factor
     );
     md.push_str("| group | ε | seeds | ΔE % | ΔP % | P_f | κe | κo | χ²/dof | (ΔE/A)/(κo² I) | E_1 < E_b | rearranged fraction | spanning | fractions (sorted) | steps (DEM + FIRE) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut csv = String::from(
@@ -1051,6 +1080,40 @@ mod tests {
             dissipated: 0.0,
             seconds: 1.0,
         }
+    }
+
+    #[test]
+    fn the_damped_preparation_step_names_its_study_and_is_checked() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            p: ProtocolArgs,
+        }
+        let parse = |a: &[&str]| Cli::try_parse_from([&["protocol"][..], a].concat());
+        let v = |a: &[&str]| parse(a).unwrap().p.variant();
+        assert_eq!(v(&["--prep", "compress-dem"]), "-compress-dem");
+        // another step is another study directory (other packings)
+        assert_eq!(
+            v(&[
+                "--prep",
+                "compress-dem",
+                "--prep-dt",
+                "5e-4",
+                "--wall-kn-factor",
+                "5"
+            ]),
+            "-compress-dem-wall5-dt5e-4"
+        );
+        for bad in ["0", "-1e-4", "inf", "x"] {
+            assert!(parse(&["--prep-dt", bad]).is_err(), "{bad}");
+        }
+        // a step for a preparation without damped dynamics is refused before any work
+        let a = parse(&["--prep-dt", "5e-4", "--n", "50", "--seeds", "1"])
+            .unwrap()
+            .p;
+        let e = run(&a).unwrap_err().to_string();
+        assert!(e.contains("--prep compress-dem"), "{e}");
     }
 
     #[test]
