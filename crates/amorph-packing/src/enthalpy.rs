@@ -51,10 +51,7 @@ use amorph_fire::{Fire, FireState, Objective};
 use rayon::prelude::*;
 
 use crate::PackingError;
-use crate::relax::{
-    FireSnapshot, FireSnapshots, Progress, RelaxReport, fire_on_pool, relax_field,
-    relax_field_resumable,
-};
+use crate::relax::{FireSnapshot, Progress, RelaxReport, fire_on_pool};
 use crate::search::{PackParams, PackSnapshot, PackStore, PressureStep};
 
 /// Most enthalpy rounds (minimisation + relaxation at fixed r_out) of one search.
@@ -293,32 +290,16 @@ pub(crate) fn enthalpy_search(
         }
         // the relaxation at the wall radius the minimisation found
         let l = cfg.r_out;
-        let fixed = match store.as_mut() {
-            None => relax_field(ff, cfg, &params.fire, &fixed_stage, progress)?,
-            Some(st) => {
-                let start = cfg.clone();
-                let (done, found) = (relaxations.clone(), search.clone());
-                let every_secs = st.every_secs();
-                let mut save = |f: &FireSnapshot| {
-                    st.save(&PackSnapshot {
-                        stage: fixed_stage.clone(),
-                        config: start.clone(),
-                        relaxations: done.clone(),
-                        search: found.clone(),
-                        p_h,
-                        compression: Vec::new(),
-                        fire: Some(f.clone()),
-                        dem: None,
-                    })
-                };
-                let snaps = FireSnapshots {
-                    resume: here.and_then(|(fixed, snap)| if fixed { snap.fire } else { None }),
-                    every_secs,
-                    save: &mut save,
-                };
-                relax_field_resumable(ff, cfg, &params.fire, &fixed_stage, Some(snaps), progress)?
-            }
-        };
+        let resume_fixed = here.and_then(|(fixed, snap)| if fixed { snap.fire } else { None });
+        let fixed = crate::search::relax_stored(
+            ff,
+            cfg,
+            &params.fire,
+            &fixed_stage,
+            (store.as_deref_mut(), resume_fixed),
+            (relaxations, search, p_h),
+            progress,
+        )?;
         let steps = relaxations.last().map_or(0, RelaxReport::steps) + fixed.steps();
         relaxations.push(fixed);
         let t = totals(ff, cfg);

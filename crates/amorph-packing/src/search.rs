@@ -1092,6 +1092,44 @@ impl Bracket {
     }
 }
 
+/// A FIRE relaxation of the preparation at its current radii, as its minimisation
+/// `stage`: snapshots go into `store` with what it starts from (`cfg`), what was done
+/// before it (`relaxations`, `search`) and the enthalpy's pressure `p_h` of its round,
+/// and it resumes inside `resume`. Without a store, [`relax_field`].
+pub(crate) fn relax_stored(
+    ff: &mut ForceField,
+    cfg: &mut Config,
+    fire: &FireParams,
+    stage: &str,
+    (store, resume): (Option<&mut (dyn PackStore + '_)>, Option<FireSnapshot>),
+    (relaxations, search, p_h): (&[RelaxReport], &[PressureStep], f64),
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RelaxReport, PackingError> {
+    let Some(st) = store else {
+        return relax_field(ff, cfg, fire, stage, progress);
+    };
+    let start = cfg.clone();
+    let every_secs = st.every_secs();
+    let mut save = |f: &FireSnapshot| {
+        st.save(&PackSnapshot {
+            stage: stage.to_string(),
+            config: start.clone(),
+            relaxations: relaxations.to_vec(),
+            search: search.to_vec(),
+            compression: Vec::new(),
+            p_h,
+            fire: Some(f.clone()),
+            dem: None,
+        })
+    };
+    let snaps = FireSnapshots {
+        resume,
+        every_secs,
+        save: &mut save,
+    };
+    relax_field_resumable(ff, cfg, fire, stage, Some(snaps), progress)
+}
+
 /// The search iteration of a bracket snapshot's stage name (`P search K`).
 fn parse_search_stage(stage: &str) -> Option<usize> {
     stage
@@ -1144,7 +1182,7 @@ fn pressure_search(
                 .ok_or_else(|| stale("the bracket search has no such minimisation".into()))?;
             if search.len() != k {
                 return Err(stale(format!(
-                    "it holds {} points of the search, iteration {k} follows {k}",
+                    "it holds {} points of the search, where iteration {k} follows {k}",
                     search.len()
                 )));
             }
@@ -1191,33 +1229,15 @@ fn pressure_search(
         }
         ff.set_r_out(cfg.r_out);
         let stage = format!("P search {iter}");
-        let rep = match store.as_mut() {
-            None => relax_field(ff, cfg, &params.fire, &stage, progress)?,
-            Some(st) => {
-                let start = cfg.clone();
-                let (done, found) = (relaxations.clone(), search.clone());
-                let every_secs = st.every_secs();
-                let mut save = |f: &FireSnapshot| {
-                    st.save(&PackSnapshot {
-                        stage: stage.clone(),
-                        config: start.clone(),
-                        relaxations: done.clone(),
-                        search: found.clone(),
-                        p_h: 0.0,
-                        compression: Vec::new(),
-                        fire: Some(f.clone()),
-                        dem: None,
-                    })
-                };
-                let snaps = FireSnapshots {
-                    resume: resume_fire.take(),
-                    every_secs,
-                    save: &mut save,
-                };
-                relax_field_resumable(ff, cfg, &params.fire, &stage, Some(snaps), progress)?
-            }
-        };
-        resume_fire = None;
+        let rep = relax_stored(
+            ff,
+            cfg,
+            &params.fire,
+            &stage,
+            (store.as_deref_mut(), resume_fire.take()),
+            (relaxations, search, 0.0),
+            progress,
+        )?;
         let p = virial_pressure(cfg, params.contact)?;
         search.push(PressureStep {
             r_out: cfg.r_out,

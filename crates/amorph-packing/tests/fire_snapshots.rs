@@ -207,6 +207,17 @@ impl amorph_packing::PackStore for PrepRecorder {
     }
 }
 
+/// The error of a preparation resumed from `snapshot`, which it must refuse.
+fn refused(p: &PackParams, snapshot: amorph_packing::PackSnapshot) -> String {
+    let mut again = PrepRecorder {
+        resume: Some(snapshot),
+        kept: Vec::new(),
+    };
+    amorph_packing::pack_resumable(p, Some(&mut again), &mut |_| {})
+        .unwrap_err()
+        .to_string()
+}
+
 /// The packing's positions and wall radius as bits.
 fn bits(c: &Config) -> Vec<u64> {
     c.pos
@@ -337,13 +348,7 @@ fn a_bracket_search_resumed_inside_any_relaxation_is_the_uninterrupted_one() {
         .clone();
     let mut bad = late.clone();
     bad.search[1].pressure *= 1.5;
-    let mut again = PrepRecorder {
-        resume: Some(bad),
-        kept: Vec::new(),
-    };
-    let e = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = refused(&p, bad);
     assert!(
         e.contains("does not belong to this pressure search") && e.contains(&late.stage),
         "{e}"
@@ -351,18 +356,12 @@ fn a_bracket_search_resumed_inside_any_relaxation_is_the_uninterrupted_one() {
     // an enthalpy snapshot is not the bracket's
     let mut other = late;
     other.stage = "enthalpy 1".into();
-    let mut again = PrepRecorder {
-        resume: Some(other),
-        kept: Vec::new(),
-    };
-    let e = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = refused(&p, other);
     assert!(e.contains("no such minimisation"), "{e}");
 }
 
-/// The research line's stepwise compression (50 min per seed at N = 10,000 with its
-/// damped steps) is snapshotted inside each step, and the pressure search after it
+/// The research line's stepwise compression (an hour per seed at N = 10,000 with its
+/// damped steps at dt = 10⁻⁴) is snapshotted inside each step, and the pressure search after it
 /// carries the compression's steps: resumed from any of them it is the uninterrupted
 /// packing. FIRE steps, then the bracket search.
 #[test]
@@ -397,13 +396,7 @@ fn a_compression_resumed_inside_any_step_is_the_uninterrupted_one() {
         .expect("a snapshot from the third step on")
         .clone();
     bad.compression.pop();
-    let mut again = PrepRecorder {
-        resume: Some(bad),
-        kept: Vec::new(),
-    };
-    let e = amorph_packing::pack_resumable(&p, Some(&mut again), &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = refused(&p, bad);
     assert!(e.contains("does not belong to this compression"), "{e}");
 }
 
