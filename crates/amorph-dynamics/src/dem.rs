@@ -242,6 +242,13 @@ pub struct Dem {
     tally: Vec<[f64; 2]>,
     partials: Vec<Sums>,
     totals: Totals,
+    /// The second buffers of the fused kick pass ([`Dem::block`]): positions (both
+    /// buffers: the caller's positions are copied in and out once per block),
+    /// velocities and tallies.
+    xa: Vec<DVec2>,
+    xb: Vec<DVec2>,
+    vb: Vec<DVec2>,
+    tb: Vec<[f64; 2]>,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -271,6 +278,10 @@ impl Dem {
             tally: vec![[0.0; 2]; n],
             partials: Vec::new(),
             totals: Totals::default(),
+            xa: Vec::new(),
+            xb: Vec::new(),
+            vb: Vec::new(),
+            tb: Vec::new(),
         })
     }
 
@@ -508,25 +519,7 @@ impl Dem {
                 last_snapshot = Instant::now();
             }
             let block = (steps - done).min(REPORT_EVERY);
-            let (k, s) = on_pool(|| {
-                let mut s = Sums::default();
-                for k in 0..block {
-                    s = self.step(&mut cfg.pos);
-                    if !(s.kinetic.is_finite() && self.totals.energy.is_finite()) {
-                        return (k + 1, s);
-                    }
-                    if let Some(st) = stop {
-                        let f2 = match st.force {
-                            ForceMeasure::Elastic => s.f2_el,
-                            ForceMeasure::Total => s.f2_tot,
-                        };
-                        if f2 < st.f_tol * st.f_tol && s.kinetic < st.kinetic_per_disk * n as f64 {
-                            return (k + 1, s);
-                        }
-                    }
-                }
-                (block, s)
-            });
+            let (k, s) = on_pool(|| self.block(&mut cfg.pos, block, stop));
             done += k;
             sums = s;
             if !(sums.kinetic.is_finite() && self.totals.energy.is_finite()) {
@@ -603,7 +596,75 @@ impl Dem {
         self.viscous_kick(0.0)
     }
 
-    /// One velocity-Verlet step; returns the sums of the new state.
+    /// Up to `steps` velocity-Verlet steps (`steps` ≥ 1), stopping after the first step
+    /// whose state meets `stop` or is non-finite; returns the steps taken and the sums of
+    /// the last state. Bitwise the same as that many [`step`](Self::step)s with the test
+    /// after each (a unit test), in two passes over the disks per step instead of three:
+    /// the second half kick of a step and the first half kick and drift of the next are
+    /// one pass, which writes the next velocities, tallies and positions into second
+    /// buffers. When the state after the half kick stops the block (the last step, a
+    /// stop, a non-finite state) the second half kick is redone alone from the first
+    /// buffers, which that pass left untouched: the same operations, so the same bits.
+    fn block(&mut self, pos: &mut [DVec2], steps: u64, stop: Option<&Stop>) -> (u64, Sums) {
+        if self.params.gamma_n == 0.0 {
+            self.block_impl::<false>(pos, steps, stop)
+        } else {
+            self.block_impl::<true>(pos, steps, stop)
+        }
+    }
+
+    fn block_impl<const DASH: bool>(
+        &mut self,
+        pos: &mut [DVec2],
+        steps: u64,
+        stop: Option<&Stop>,
+    ) -> (u64, Sums) {
+        let n = pos.len();
+        let h = 0.5 * self.params.dt;
+        let halts = |s: &Sums, energy: f64| {
+            if !(s.kinetic.is_finite() && energy.is_finite()) {
+                return true;
+            }
+            stop.is_some_and(|st| {
+                let f2 = match st.force {
+                    ForceMeasure::Elastic => s.f2_el,
+                    ForceMeasure::Total => s.f2_tot,
+                };
+                f2 < st.f_tol * st.f_tol && s.kinetic < st.kinetic_per_disk * n as f64
+            })
+        };
+        let mut xa = std::mem::take(&mut self.xa);
+        let mut xb = std::mem::take(&mut self.xb);
+        xa.clear();
+        xa.extend_from_slice(pos);
+        xb.resize(n, DVec2::ZERO);
+        self.vb.resize(n, DVec2::ZERO);
+        self.tb.resize(n, [0.0; 2]);
+        self.kick_drift::<DASH>(&mut xa);
+        let mut k = 1;
+        let sums = loop {
+            self.forces(&xa);
+            if k == steps {
+                break self.viscous_kick_impl::<DASH>(h);
+            }
+            let s = self.kick_kick_drift::<DASH>(&xa, &mut xb);
+            if halts(&s, self.totals.energy) {
+                break self.viscous_kick_impl::<DASH>(h);
+            }
+            std::mem::swap(&mut xa, &mut xb);
+            std::mem::swap(&mut self.vel, &mut self.vb);
+            std::mem::swap(&mut self.tally, &mut self.tb);
+            k += 1;
+        };
+        pos.copy_from_slice(&xa);
+        self.xa = xa;
+        self.xb = xb;
+        (k, sums)
+    }
+
+    /// One velocity-Verlet step; returns the sums of the new state. The reference that
+    /// [`block`](Self::block) is tested against.
+    #[cfg(test)]
     fn step(&mut self, pos: &mut [DVec2]) -> Sums {
         // without contact damping the dashpot forces are zero: the passes skip them
         // (x + 0 = x, so the same bits as when they add them)
@@ -614,10 +675,18 @@ impl Dem {
         }
     }
 
+    #[cfg(test)]
     fn step_impl<const DASH: bool>(&mut self, pos: &mut [DVec2]) -> Sums {
+        self.kick_drift::<DASH>(pos);
+        self.forces(pos);
+        self.viscous_kick_impl::<DASH>(0.5 * self.params.dt)
+    }
+
+    /// Step 1 of the scheme: half kick with the previous forces, drift; tally the
+    /// dampers' work.
+    fn kick_drift<const DASH: bool>(&mut self, pos: &mut [DVec2]) {
         let h = 0.5 * self.params.dt;
         let dt = self.params.dt;
-        // 1. half kick with the previous forces, drift; tally the dampers' work
         pos.par_chunks_mut(BLOCK)
             .zip(self.vel.par_chunks_mut(BLOCK))
             .zip(self.f_el.par_chunks(BLOCK))
@@ -642,7 +711,10 @@ impl Dem {
                     x[k] += vb * dt;
                 }
             });
-        // 2. forces at the new positions and the half-step velocities
+    }
+
+    /// Step 2: forces at the new positions and the half-step velocities.
+    fn forces(&mut self, pos: &[DVec2]) {
         self.totals = self.ff.compute_damped(
             pos,
             &self.vel,
@@ -650,8 +722,61 @@ impl Dem {
             &mut self.f_el,
             &mut self.f_dash,
         );
-        // 3. viscous force, second half kick, tallies, sums of the new state
-        self.viscous_kick_impl::<DASH>(h)
+    }
+
+    /// Step 3 of one step and step 1 of the next in one pass: the viscous force, the
+    /// second half kick and its tallies (the sums of that state are returned), then the
+    /// first half kick of the next step with the same total force, its tallies and the
+    /// drift. Reads positions `x`, `vel` and `tally` and writes the next ones into `xn`,
+    /// `vb` and `tb`; `f_vis` is not written (the next pass computes it afresh, and a
+    /// block ends with [`viscous_kick_impl`](Self::viscous_kick_impl), which writes it).
+    /// The same operations per disk, in the same order, as the two passes.
+    fn kick_kick_drift<const DASH: bool>(&mut self, x: &[DVec2], xn: &mut [DVec2]) -> Sums {
+        let g = self.params.gamma_viscous;
+        let h = 0.5 * self.params.dt;
+        let dt = self.params.dt;
+        self.partials
+            .resize(self.vel.len().div_ceil(BLOCK), Sums::default());
+        x.par_chunks(BLOCK)
+            .zip(xn.par_chunks_mut(BLOCK))
+            .zip(self.vel.par_chunks(BLOCK))
+            .zip(self.vb.par_chunks_mut(BLOCK))
+            .zip(self.f_el.par_chunks(BLOCK))
+            .zip(self.f_dash.par_chunks(BLOCK))
+            .zip(self.tally.par_chunks(BLOCK))
+            .zip(self.tb.par_chunks_mut(BLOCK))
+            .zip(self.partials.par_iter_mut())
+            .for_each(|((((((((x, xn), v), vn), fe), fd), ta), tn), part)| {
+                let mut s = Sums::default();
+                for k in 0..v.len() {
+                    let va = v[k];
+                    let fv = va * -g;
+                    let f = if DASH { fe[k] + fd[k] + fv } else { fe[k] + fv };
+                    // the second half kick of this step
+                    let vb = va + f * h;
+                    let w = (va + vb) * (0.5 * h);
+                    let mut t = ta[k];
+                    if DASH {
+                        t[0] -= fd[k].dot(w);
+                    }
+                    t[1] -= fv.dot(w);
+                    s.kinetic += 0.5 * vb.length_squared();
+                    s.f2_el = s.f2_el.max(fe[k].length_squared());
+                    s.f2_tot = s.f2_tot.max(f.length_squared());
+                    // the first half kick of the next, and the drift
+                    let vc = vb + f * h;
+                    let w = (vb + vc) * (0.5 * h);
+                    if DASH {
+                        t[0] -= fd[k].dot(w);
+                    }
+                    t[1] -= fv.dot(w);
+                    tn[k] = t;
+                    vn[k] = vc;
+                    xn[k] = x[k] + vc * dt;
+                }
+                *part = s;
+            });
+        reduce(&self.partials)
     }
 
     /// The viscous force at the current velocities, a kick of length `h` with the total
@@ -717,4 +842,133 @@ fn reduce(partials: &[Sums]) -> Sums {
         f2_el: a.f2_el.max(p.f2_el),
         f2_tot: a.f2_tot.max(p.f2_tot),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use amorph_packing::{bidisperse_disk_area, r_out_for_phi, random_placement};
+
+    /// The state a test compares bit for bit.
+    type State = (Vec<DVec2>, Vec<DVec2>, Vec<[f64; 2]>, [Vec<DVec2>; 3], u64);
+
+    fn state(dem: &Dem, cfg: &Config, steps: u64) -> State {
+        (
+            cfg.pos.clone(),
+            dem.vel.clone(),
+            dem.tally.clone(),
+            [dem.f_el.clone(), dem.f_dash.clone(), dem.f_vis.clone()],
+            steps,
+        )
+    }
+
+    /// `steps` reference steps, stopping as a block does.
+    fn stepwise(dem: &mut Dem, cfg: &mut Config, steps: u64, stop: Option<&Stop>) -> u64 {
+        let n = cfg.n();
+        for k in 1..=steps {
+            let s = dem.step(&mut cfg.pos);
+            if let Some(st) = stop
+                && s.f2_el < st.f_tol * st.f_tol
+                && s.kinetic < st.kinetic_per_disk * n as f64
+            {
+                return k;
+            }
+        }
+        steps
+    }
+
+    /// The fused passes of [`Dem::block`] take bitwise the steps of [`Dem::step`]: over
+    /// several blocks and a short last one, with and without dashpots and viscous
+    /// damping, and when a relaxation stops inside a block (the stop's step and state
+    /// are the reference's).
+    #[test]
+    fn fused_blocks_are_the_reference_steps() {
+        let n = 5000; // two integrator blocks
+        let area = bidisperse_disk_area(n, (0.45, 0.65));
+        let mut cfg0 =
+            random_placement(n, (0.45, 0.65), 0.65, r_out_for_phi(area, 0.65, 0.88), 4).unwrap();
+        // soften the random overlaps so that dt resolves the contacts
+        amorph_packing::relax(
+            &mut cfg0,
+            ContactParams::default(),
+            &amorph_fire::FireParams {
+                f_tol: 20.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for (gamma_n, gamma_viscous) in [(300.0, 0.5), (0.0, 1.0), (300.0, 0.0)] {
+            let p = DemParams {
+                dt: 2e-4,
+                gamma_n,
+                gamma_viscous,
+                limit_damping: false,
+            };
+            let steps = 2 * REPORT_EVERY + 37;
+            let mut cfg = cfg0.clone();
+            let mut dem = Dem::new(&cfg, ContactParams::default(), p).unwrap();
+            let rep = dem.run(&mut cfg, steps, &mut |_| {}).unwrap();
+            let fused = state(&dem, &cfg, rep.steps);
+            let mut cfg = cfg0.clone();
+            let mut dem = Dem::new(&cfg, ContactParams::default(), p).unwrap();
+            dem.setup(&cfg.pos);
+            let k = stepwise(&mut dem, &mut cfg, steps, None);
+            assert!(
+                fused == state(&dem, &cfg, k),
+                "run, gamma_n {gamma_n}, gamma_v {gamma_viscous}"
+            );
+        }
+        // a relaxation that stops inside a block: F_tol between the first new lowest
+        // F_max after the first block and the lowest before it
+        let p = DemParams {
+            dt: 2e-4,
+            gamma_n: 300.0,
+            gamma_viscous: 2.0,
+            limit_damping: false,
+        };
+        // (from a relaxed packing with the central disk inflated: F_max falls)
+        amorph_packing::relax(
+            &mut cfg0,
+            ContactParams::default(),
+            &amorph_fire::FireParams {
+                f_tol: 1e-3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        cfg0.r_in *= 1.1;
+        let mut cfg = cfg0.clone();
+        let mut dem = Dem::new(&cfg, ContactParams::default(), p).unwrap();
+        let mut f2 = vec![dem.setup(&cfg.pos).f2_el];
+        for _ in 0..3 * REPORT_EVERY {
+            f2.push(dem.step(&mut cfg.pos).f2_el);
+        }
+        let lowest = |k: usize| f2[..k].iter().copied().fold(f64::INFINITY, f64::min);
+        let k = (REPORT_EVERY as usize + 1..f2.len())
+            .find(|&k| k % REPORT_EVERY as usize != 0 && f2[k] < lowest(k))
+            .unwrap_or_else(|| {
+                panic!(
+                    "F_max reaches a new low after the first block: {:?}",
+                    f2.iter().step_by(100).collect::<Vec<_>>()
+                )
+            });
+        let stop = Stop {
+            f_tol: (0.5 * (f2[k] + lowest(k))).sqrt(),
+            ..Stop::default()
+        };
+        let mut cfg = cfg0.clone();
+        let mut dem = Dem::new(&cfg, ContactParams::default(), p).unwrap();
+        let rep = dem.relax(&mut cfg, &stop, &mut |_| {}).unwrap();
+        assert_eq!(rep.steps, k as u64, "the stop inside a block");
+        let fused = state(&dem, &cfg, rep.steps);
+        let mut cfg = cfg0.clone();
+        let mut dem = Dem::new(&cfg, ContactParams::default(), p).unwrap();
+        dem.setup(&cfg.pos);
+        let k = stepwise(&mut dem, &mut cfg, 100_000, Some(&stop));
+        assert!(
+            fused == state(&dem, &cfg, k),
+            "relax stopped at {}",
+            rep.steps
+        );
+    }
 }
