@@ -22,6 +22,7 @@ mod paper;
 mod paper_cycle;
 mod pc_sweep;
 mod protocol;
+mod protocol_size;
 mod study;
 
 use std::path::PathBuf;
@@ -52,6 +53,8 @@ enum Task {
     Dissipation(dissipation::DissipationArgs),
     /// What the relaxation protocol (FIRE, damped dynamics) does to the cycle, over seeds.
     Protocol(protocol::ProtocolArgs),
+    /// Each protocol's ΔE % against N, pooled from the protocol study's runs CSVs.
+    ProtocolSize(protocol_size::SizeArgs),
     /// Many cycles at one ε over seeds: ΔE per cycle against the cycle number.
     Aging(aging::AgingArgs),
     /// ΔE/E_b, ΔP/P_b, κe, κo against the preparation pressure over seeds; P_c.
@@ -75,6 +78,7 @@ fn main() -> anyhow::Result<()> {
         Task::Elastic(a) => paper_cycle::elastic(&a),
         Task::Dissipation(a) => dissipation::run(&a),
         Task::Protocol(a) => protocol::run(&a),
+        Task::ProtocolSize(a) => protocol_size::run(&a),
         Task::Aging(a) => aging::run(&a),
         Task::PcSweep(a) => pc_sweep::run(&a),
     }

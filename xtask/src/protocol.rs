@@ -356,24 +356,24 @@ fn paired_table(chosen: &[&Group], rows: &[RunRow], inflations: &[f64]) -> Strin
 
 /// One run's numbers for the tables.
 #[derive(Clone, Debug)]
-struct RunRow {
-    group: String,
-    seed: u64,
-    eps: f64,
-    delta_e_percent: f64,
-    delta_p_percent: f64,
-    e_b: f64,
-    e_1: f64,
-    p_f: f64,
-    kappa_e: f64,
-    kappa_o: f64,
-    chi2_dof: f64,
-    ratio: f64,
-    rearranged: f64,
-    dem_steps: u64,
-    fire_steps: u64,
-    dissipated: f64,
-    seconds: f64,
+pub(crate) struct RunRow {
+    pub(crate) group: String,
+    pub(crate) seed: u64,
+    pub(crate) eps: f64,
+    pub(crate) delta_e_percent: f64,
+    pub(crate) delta_p_percent: f64,
+    pub(crate) e_b: f64,
+    pub(crate) e_1: f64,
+    pub(crate) p_f: f64,
+    pub(crate) kappa_e: f64,
+    pub(crate) kappa_o: f64,
+    pub(crate) chi2_dof: f64,
+    pub(crate) ratio: f64,
+    pub(crate) rearranged: f64,
+    pub(crate) dem_steps: u64,
+    pub(crate) fire_steps: u64,
+    pub(crate) dissipated: f64,
+    pub(crate) seconds: f64,
 }
 
 /// A run whose rearranged fraction exceeds this has a system-spanning rearrangement.
@@ -737,10 +737,10 @@ fn stem(n: usize, args: &ProtocolArgs) -> String {
 }
 
 /// The header of the runs CSV, one line per run.
-const RUNS_HEADER: &str = "group,seed,inflation,delta_e_percent,delta_p_percent,e_b,e_1,p_f,kappa_e,kappa_o,chi2_dof,ratio,rearranged_fraction,dem_steps,fire_steps,dissipated,seconds";
+pub(crate) const RUNS_HEADER: &str = "group,seed,inflation,delta_e_percent,delta_p_percent,e_b,e_1,p_f,kappa_e,kappa_o,chi2_dof,ratio,rearranged_fraction,dem_steps,fire_steps,dissipated,seconds";
 
 /// Read the runs CSV that [`write_tables`] writes.
-fn parse_runs(text: &str) -> anyhow::Result<Vec<RunRow>> {
+pub(crate) fn parse_runs(text: &str) -> anyhow::Result<Vec<RunRow>> {
     let mut lines = text.lines();
     if lines.next().map(str::trim) != Some(RUNS_HEADER) {
         anyhow::bail!(
