@@ -40,10 +40,10 @@ pub enum Route {
     /// Athermal quasi-static compression, as the research line's LAMMPS inputs prepare:
     /// random placement at the dilute packing fraction `phi_dilute`, then the wall moves
     /// inward by `step` at a time (the disks are not remapped: the wall pushes them), with
-    /// a full relaxation by the preparation's dynamics after each step (with FIRE, an
-    /// intermediate step that uses up the step budget, as at the onset of jamming, is
-    /// kept unconverged: the next step moves every disk again, and the end state is
-    /// relaxed to f_tol). The compression stops at the target's wall radius, or, for a
+    /// a full relaxation by the preparation's dynamics after each step (with FIRE, or
+    /// with the FIRE tail of damped dynamics, an intermediate step that uses up FIRE's
+    /// step budget, as at the onset of jamming, is kept unconverged: the next step moves
+    /// every disk again, and the end state is relaxed to f_tol). The compression stops at the target's wall radius, or, for a
     /// pressure target, at the first step whose relaxed pressure exceeds the target; the
     /// pressure search then brings P to the target by affine rescaling from there.
     Compress {
@@ -946,11 +946,14 @@ fn compress(
             // by the pressure search. So a step that used up FIRE's budget is kept as it
             // is (its report says `converged: false`; its list builds are not counted)
             // and the compression goes on. Not the last step towards a fixed radius:
-            // that one is the prepared state.
+            // that one is the prepared state. The same for damped dynamics whose FIRE
+            // tail used up the budget after the damped part came to rest (N = 20,000: one
+            // seed of three stopped there); the step's report then holds the FIRE tail
+            // only (the damped part's report goes with the error).
             Err(PackingError::Relax {
                 error: FireError::NotConverged { report, .. },
                 ..
-            }) if matches!(params.dynamics, Dynamics::Fire) && next > end => {
+            }) if matches!(params.dynamics, Dynamics::Fire | Dynamics::Dem(_)) && next > end => {
                 debug_assert_eq!(relaxations.len(), before);
                 relaxations.push(RelaxReport {
                     fire: Some(*report),

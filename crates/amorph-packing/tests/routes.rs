@@ -210,7 +210,31 @@ fn bad_routes_and_annealing_are_refused_with_reasons() {
 /// compression step, above every relaxation of the search.
 #[test]
 fn an_unconverged_compression_step_does_not_stop_the_preparation() {
-    let mut p = base(300);
+    unconverged_step_kept(300, Dynamics::Fire);
+}
+
+/// The same for the research line's damped compression: a step whose FIRE tail (after
+/// the damped part came to rest) uses up FIRE's budget is kept, as with FIRE alone (at
+/// N = 20,000 such a step stopped a whole preparation, docs/results.md).
+#[test]
+fn an_unconverged_fire_tail_of_a_damped_compression_step_is_kept_too() {
+    unconverged_step_kept(
+        200,
+        Dynamics::Dem(DemRelax {
+            params: DemParams {
+                dt: 5e-4,
+                gamma_n: 500.0,
+                gamma_viscous: 0.4,
+                limit_damping: false,
+            },
+            handoff: Some(Handoff::default()),
+            ..DemRelax::default()
+        }),
+    );
+}
+
+fn unconverged_step_kept(n: usize, dynamics: Dynamics) {
+    let mut p = base(n);
     p.target = Target::Pressure {
         p: 0.41,
         rel_tol: 0.01,
@@ -219,6 +243,7 @@ fn an_unconverged_compression_step_does_not_stop_the_preparation() {
         step: 0.05,
         phi_dilute: 0.80,
     };
+    p.dynamics = dynamics;
     let mut found = false;
     for seed in 1..=8 {
         p.seed = seed;
