@@ -14,6 +14,21 @@ fn base(n: usize) -> PackParams {
     }
 }
 
+/// The research line's relaxation of each compression step: γ_n = 500 + γ_v = 0.4 to
+/// rest, then FIRE.
+fn research_compression() -> Dynamics {
+    Dynamics::Dem(DemRelax {
+        params: DemParams {
+            dt: 5e-4,
+            gamma_n: 500.0,
+            gamma_viscous: 0.4,
+            limit_damping: false,
+        },
+        handoff: Some(Handoff::default()),
+        ..DemRelax::default()
+    })
+}
+
 /// To a fixed wall radius: the wall moves by exactly `step` each time (the disks are
 /// pushed, not remapped) and the last step lands on the target; every step is relaxed.
 #[test]
@@ -88,16 +103,7 @@ fn compression_with_damped_dynamics_reaches_the_pressure() {
         step: 0.05,
         phi_dilute: 0.82,
     };
-    p.dynamics = Dynamics::Dem(DemRelax {
-        params: DemParams {
-            dt: 5e-4,
-            gamma_n: 500.0,
-            gamma_viscous: 0.4,
-            limit_damping: false,
-        },
-        handoff: Some(Handoff::default()),
-        ..DemRelax::default()
-    });
+    p.dynamics = research_compression();
     let pk = pack(&p, &mut |_| {}).unwrap();
     assert!(!pk.compression.is_empty());
     assert!(
@@ -218,19 +224,7 @@ fn an_unconverged_compression_step_does_not_stop_the_preparation() {
 /// N = 20,000 such a step stopped a whole preparation, docs/results.md).
 #[test]
 fn an_unconverged_fire_tail_of_a_damped_compression_step_is_kept_too() {
-    unconverged_step_kept(
-        200,
-        Dynamics::Dem(DemRelax {
-            params: DemParams {
-                dt: 5e-4,
-                gamma_n: 500.0,
-                gamma_viscous: 0.4,
-                limit_damping: false,
-            },
-            handoff: Some(Handoff::default()),
-            ..DemRelax::default()
-        }),
-    );
+    unconverged_step_kept(200, research_compression());
 }
 
 fn unconverged_step_kept(n: usize, dynamics: Dynamics) {
