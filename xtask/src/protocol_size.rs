@@ -9,9 +9,10 @@
 //! runs files. A protocol is a (group, preparation) pair: the same group on packings
 //! prepared differently is two protocols.
 //!
-//! Writes `target/paper/protocol-size.{md,csv,png,svg}`: mean ± standard error of ΔE %
-//! and ΔP % per protocol, ε and N, the seeds behind each, the ratio to the smallest
-//! size measured, and the paper's value at N = 80,000.
+//! Writes `target/paper/protocol-size.{md,csv,png,svg}`: per protocol, ε and N the mean ±
+//! standard error of ΔE % and the seeds behind it, the ratio of the largest size's mean
+//! to the smallest's and the paper's value at N = 80,000 (the table and the figure); the
+//! CSV adds ΔP %.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
