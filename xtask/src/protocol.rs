@@ -7,7 +7,8 @@
 //! ε it reports mean ± standard error over seeds of ΔE %, ΔP %, P_f, κe, κo, χ²/dof,
 //! (ΔE/A)/(κo² I), how often E_1 < E_b, and the fraction of disks that rearranged
 //! (|X_f − X_b| > 0.1 R1). Writes `target/paper/protocol.{md,csv}` and
-//! `target/paper/protocol-runs.csv` (one line per run); resumable (finished runs are
+//! `target/paper/protocol-runs.csv` (one line per run), over every seed whose run the
+//! study's directory holds, not only the seeds this invocation runs; resumable (finished runs are
 //! read back, interrupted ones resume from their checkpoints; a run's results.json is
 //! written after each of its inflations, so `--report` tabulates a study still running
 //! with the inflations it has finished). A run that fails (a
@@ -35,11 +36,12 @@ pub struct ProtocolArgs {
     /// Number of disks (overrides the default).
     #[arg(long)]
     n: Option<usize>,
-    /// Seeds 1..=S.
+    /// Run seeds 1..=S (or --seed-from..=S).
     #[arg(long, default_value_t = 6)]
     seeds: u64,
     /// Start at this seed instead of 1 (so that a second process can take the last seeds
-    /// of a study; the table of each process has the seeds it ran or found finished).
+    /// of a study). Whatever the range, the tables hold every seed of the study whose
+    /// run has finished (or failed) on disk.
     #[arg(long, default_value_t = 1)]
     seed_from: u64,
     /// Inflations ε.
@@ -520,7 +522,13 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let mut rows: Vec<RunRow> = Vec::new();
     // (group, seed, error) of the runs that failed
     let mut failed: Vec<(String, u64, String)> = Vec::new();
-    for seed in args.seed_from..=args.seeds {
+    // run the seeds asked for; tabulate every seed the study holds on disk, so that the
+    // table and runs CSV of each of several processes sharing the study (`--seed-from`)
+    // are the whole study's, whichever finishes last
+    let seeds = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
+    for seed in seeds {
+        // a seed outside the range is only tabulated, as with --report
+        let report = args.report || !(args.seed_from..=args.seeds).contains(&seed);
         let mut pack = PackParams {
             n,
             seed,
@@ -555,7 +563,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             let dir = base.join(g.name).join(format!("seed-{seed}"));
             let failed_file = dir.join(FAILED_FILE);
             if let Some(why) = &prep_failed {
-                if !dir.join("results.json").exists() && !args.report {
+                if !dir.join("results.json").exists() && !report {
                     std::fs::create_dir_all(&dir)?;
                     amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
                     failed.push((g.name.to_string(), seed, why.clone()));
@@ -582,7 +590,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                     .copied()
                     .filter(|e| !res.params.inflations.contains(e))
                     .collect();
-                if missing.is_empty() || args.report {
+                if missing.is_empty() || report {
                     // (tabulating only, a run with fewer inflations contributes those it has)
                     finished = Some(res);
                 } else {
@@ -602,7 +610,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 // a run that failed is not retried by itself (it may have spent an hour
                 // failing); the study goes on without it and lists it
                 let why = std::fs::read_to_string(&failed_file)?;
-                if !args.report {
+                if !report {
                     eprintln!(
                         "protocol: {} seed {seed} failed before; delete {} to retry it",
                         g.name,
@@ -611,7 +619,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 }
                 failed.push((g.name.to_string(), seed, why.trim().to_string()));
                 continue;
-            } else if args.report {
+            } else if report {
                 continue;
             } else {
                 // share the prepared packing of this seed between the groups
@@ -695,7 +703,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                         + r.dissipated_viscous.iter().sum::<f64>(),
                     seconds: secs,
                 };
-                if !args.report {
+                if !report {
                     eprintln!(
                         "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, {secs:.0} s",
                         g.name,
@@ -710,7 +718,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 }
                 rows.push(rr);
             }
-            if !args.report {
+            if !report {
                 write_tables(&out, n, args, &chosen, &rows, &failed)?;
             }
         }
@@ -722,6 +730,37 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         std::fs::read_to_string(out.join(format!("{stem}.md")))?
     );
     Ok(())
+}
+
+/// The seeds a study invocation visits, in order: those of `run` (to run), and every other
+/// seed for which one of the `groups` holds a finished or failed run under `base` (to
+/// tabulate).
+fn study_seeds(
+    base: &Path,
+    groups: &[&Group],
+    run: std::ops::RangeInclusive<u64>,
+) -> anyhow::Result<Vec<u64>> {
+    let mut seeds: std::collections::BTreeSet<u64> = run.collect();
+    for g in groups {
+        let Ok(entries) = std::fs::read_dir(base.join(g.name)) else {
+            continue;
+        };
+        for e in entries {
+            let e = e?;
+            let Some(seed) = e
+                .file_name()
+                .to_str()
+                .and_then(|s| s.strip_prefix("seed-"))
+                .and_then(|s| s.parse::<u64>().ok())
+            else {
+                continue;
+            };
+            if e.path().join("results.json").exists() || e.path().join(FAILED_FILE).exists() {
+                seeds.insert(seed);
+            }
+        }
+    }
+    Ok(seeds.into_iter().collect())
 }
 
 /// In a run directory: the error of a run that failed (the study skips it until deleted).
@@ -1058,6 +1097,41 @@ mod tests {
         assert!(check_seed_range(0, 3).is_err());
         assert!(check_seed_range(3, 3).is_ok());
         assert!(check_seed_range(1, 6).is_ok());
+    }
+
+    #[test]
+    fn the_table_holds_every_seed_on_disk_not_only_those_run() {
+        // two processes share a study (`--seed-from 5 --seeds 6`, `--seed-from 7 --seeds
+        // 8`): each wrote the table of its own seeds, so the one that finished last threw
+        // away the other's runs from the runs CSV
+        let base = std::env::temp_dir().join(format!("amorph-study-seeds-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        let all = groups();
+        let (a, b) = (&all[0], &all[1]);
+        let mk = |g: &Group, d: &str, file: Option<&str>| {
+            let dir = base.join(g.name).join(d);
+            std::fs::create_dir_all(&dir).unwrap();
+            if let Some(f) = file {
+                std::fs::write(dir.join(f), "{}").unwrap();
+            }
+        };
+        mk(a, "seed-2", Some("results.json"));
+        mk(b, "seed-9", Some(FAILED_FILE));
+        mk(a, "seed-5", None); // still preparing: nothing to tabulate yet
+        mk(a, "seed-x", Some("results.json")); // not a seed's directory
+        mk(a, "seed-11", Some("timing.json"));
+        assert_eq!(
+            study_seeds(&base, &[a, b], 3..=4).unwrap(),
+            vec![2, 3, 4, 9]
+        );
+        // a group not chosen does not bring in its seeds
+        assert_eq!(study_seeds(&base, &[a], 3..=4).unwrap(), vec![2, 3, 4]);
+        // a study with nothing on disk visits the seeds asked for
+        assert_eq!(
+            study_seeds(&base.join("none"), &[a], 1..=3).unwrap(),
+            vec![1, 2, 3]
+        );
+        std::fs::remove_dir_all(&base).unwrap();
     }
 
     fn row(group: &str, seed: u64, eps: f64, de: f64, rearranged: f64) -> RunRow {
