@@ -630,7 +630,7 @@ impl Dem {
                     ForceMeasure::Elastic => s.f2_el,
                     ForceMeasure::Total => s.f2_tot,
                 };
-                f2 < st.f_tol * st.f_tol && s.kinetic < st.kinetic_per_disk * n as f64
+                below(f2, st.f_tol) && s.kinetic < st.kinetic_per_disk * n as f64
             })
         };
         let mut xa = std::mem::take(&mut self.xa);
@@ -835,6 +835,13 @@ fn met(stop: &Stop, rep: &DemReport, n: usize) -> bool {
     f < stop.f_tol && rep.kinetic_energy < stop.kinetic_per_disk * n as f64
 }
 
+/// F_max < f_tol from the squared F_max: the same comparison as [`met`] makes on the
+/// report's `f_max = √f2`. (`f2 < f_tol²` is not: fl(f_tol²) can round up, so a
+/// relaxation could stop on it and then be reported unconverged.)
+fn below(f2: f64, f_tol: f64) -> bool {
+    f2.sqrt() < f_tol
+}
+
 /// Per-block sums reduced in block order (max is order-free; the sum is not).
 fn reduce(partials: &[Sums]) -> Sums {
     partials.iter().fold(Sums::default(), |a, p| Sums {
@@ -868,7 +875,7 @@ mod tests {
         for k in 1..=steps {
             let s = dem.step(&mut cfg.pos);
             if let Some(st) = stop
-                && s.f2_el < st.f_tol * st.f_tol
+                && below(s.f2_el, st.f_tol)
                 && s.kinetic < st.kinetic_per_disk * n as f64
             {
                 return k;
@@ -881,6 +888,21 @@ mod tests {
     /// several blocks and a short last one, with and without dashpots and viscous
     /// damping, and when a relaxation stops inside a block (the stop's step and state
     /// are the reference's).
+    #[test]
+    fn the_stop_test_and_the_reports_verdict_agree_at_the_tolerance() {
+        // fl(f_tol²) rounds up here: the largest f2 below it has √f2 = f_tol, so the old
+        // stop test f2 < f_tol² halted a relaxation that the report (F_max = √f2 <
+        // f_tol) then called unconverged
+        let f_tol: f64 = 1.430206016712772e-06;
+        let f2 = (f_tol * f_tol).next_down();
+        assert!(
+            f2 < f_tol * f_tol && f2.sqrt() >= f_tol,
+            "not the edge case"
+        );
+        assert!(!below(f2, f_tol));
+        assert!(below((f2.sqrt().next_down()).powi(2), f_tol));
+    }
+
     #[test]
     fn fused_blocks_are_the_reference_steps() {
         let n = 5000; // two integrator blocks
