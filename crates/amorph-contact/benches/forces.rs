@@ -93,3 +93,25 @@ fn curvature_bound(bencher: divan::Bencher, n: usize) {
         .counter(divan::counter::ItemsCount::new(cfg.n()))
         .bench_local(|| ff.curvature_bound(&cfg.pos));
 }
+
+/// The damped contact law (γ_n = 500, LAMMPS `gran/hertz/history`) at random velocities
+/// of order 10⁻²: elastic and dashpot forces into two arrays. Against `compute_forces`,
+/// what the dashpot adds to a force evaluation of the damped dynamics.
+#[divan::bench(args = [10_000, 80_000])]
+fn compute_damped(bencher: divan::Bencher, n: usize) {
+    let cfg = packing(n);
+    let mut ff = ForceField::new(&cfg, ContactParams::default()).unwrap();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+    let vel: Vec<DVec2> = (0..cfg.n())
+        .map(|_| DVec2::new(rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01)))
+        .collect();
+    let damping = amorph_contact::NormalDamping {
+        gamma_n: 500.0,
+        limit_damping: false,
+    };
+    let (mut fe, mut fd) = (vec![DVec2::ZERO; cfg.n()], vec![DVec2::ZERO; cfg.n()]);
+    ff.compute_damped(&cfg.pos, &vel, damping, &mut fe, &mut fd);
+    bencher
+        .counter(divan::counter::ItemsCount::new(cfg.n()))
+        .bench_local(|| ff.compute_damped(&cfg.pos, &vel, damping, &mut fe, &mut fd));
+}
