@@ -164,15 +164,17 @@ fn damped_stream<const LOCAL: bool, const DASH: bool>(
                 fd = fd.fast_min(fel);
             }
             let gd = fd * inv;
-            let (qx, qy) = ((-(dx * gd)).to_array(), (-(dy * gd)).to_array());
+            // the dashpot force on i is −(dx, dy) gd: subtracting (dx, dy) gd is the
+            // same IEEE operation as adding its negation, without the negations
+            let (qx, qy) = ((dx * gd).to_array(), (dy * gd).to_array());
             let (d0, d1) = (DVec2::new(qx[0], qy[0]), DVec2::new(qx[1], qy[1]));
-            dch[i0] += d0;
+            dch[i0] -= d0;
             if LOCAL {
-                dch[p[0][1] as usize] -= d0;
+                dch[p[0][1] as usize] += d0;
             }
-            dch[i1] += d1;
+            dch[i1] -= d1;
             if LOCAL {
-                dch[p[1][1] as usize] -= d1;
+                dch[p[1][1] as usize] += d1;
             }
         }
     }
