@@ -101,20 +101,39 @@ fn label(group: &str, s: &Study) -> String {
 /// Runs pooled by (protocol, ε, N).
 type Pool = BTreeMap<(String, u64, usize), Vec<RunRow>>;
 
+/// The paper's ΔE % for a protocol's row: its table's at P = 0.41; at P = 30 only its
+/// statement that ΔE/E_b ~ 10⁻⁵ (so ~0.001 %); none at other pressures.
+fn paper_cell(pressure: f64, eps: u64, paper: &[crate::paper::PaperRow]) -> String {
+    if pressure == 0.41 {
+        paper
+            .iter()
+            .find(|r| eps_key(r.epsilon()) == eps)
+            .map_or("–".to_string(), |r| format!("{:.2}", r.delta_e_percent))
+    } else if pressure == 30.0 {
+        "~0.001 (ΔE/E_b ~ 10⁻⁵)".to_string()
+    } else {
+        "–".to_string()
+    }
+}
+
 fn eps_key(eps: f64) -> u64 {
     (eps * 1e6).round() as u64
 }
 
-pub(crate) fn pool(files: &[(Study, Vec<RunRow>)]) -> Pool {
+/// The runs pooled, and each protocol label's pressure.
+pub(crate) fn pool(files: &[(Study, Vec<RunRow>)]) -> (Pool, BTreeMap<String, f64>) {
     let mut pool: Pool = BTreeMap::new();
+    let mut pressure = BTreeMap::new();
     for (study, rows) in files {
         for r in rows {
-            pool.entry((label(&r.group, study), eps_key(r.eps), study.n))
+            let l = label(&r.group, study);
+            pressure.insert(l.clone(), study.pressure);
+            pool.entry((l, eps_key(r.eps), study.n))
                 .or_default()
                 .push(r.clone());
         }
     }
-    pool
+    (pool, pressure)
 }
 
 fn cell(rows: &[RunRow], f: fn(&RunRow) -> f64) -> String {
@@ -129,7 +148,11 @@ fn cell(rows: &[RunRow], f: fn(&RunRow) -> f64) -> String {
 
 /// The markdown table: one row per (protocol, ε), one column per N, then the ratio of
 /// the largest size's mean to the smallest's.
-pub(crate) fn table(pool: &Pool, inflations: &[f64], paper: &[crate::paper::PaperRow]) -> String {
+pub(crate) fn table(
+    (pool, pressure): &(Pool, BTreeMap<String, f64>),
+    inflations: &[f64],
+    paper: &[crate::paper::PaperRow],
+) -> String {
     let mut sizes: Vec<usize> = pool.keys().map(|k| k.2).collect();
     sizes.sort_unstable();
     sizes.dedup();
@@ -137,7 +160,7 @@ pub(crate) fn table(pool: &Pool, inflations: &[f64], paper: &[crate::paper::Pape
     for n in &sizes {
         let _ = write!(md, " ΔE % at N = {n} |");
     }
-    md.push_str(" largest N / smallest N | paper (N = 80,000) |\n|---|---|");
+    md.push_str(" largest N / smallest N | paper (N = 80,000; at P = 0.41 its table) |\n|---|---|");
     for _ in 0..sizes.len() + 2 {
         md.push_str("---|");
     }
@@ -174,10 +197,7 @@ pub(crate) fn table(pool: &Pool, inflations: &[f64], paper: &[crate::paper::Pape
             } else {
                 "–".into()
             };
-            let p = paper
-                .iter()
-                .find(|r| eps_key(r.epsilon()) == e)
-                .map_or("–".to_string(), |r| format!("{:.2}", r.delta_e_percent));
+            let p = paper_cell(pressure.get(l).copied().unwrap_or(0.41), e, paper);
             let _ = writeln!(md, " {ratio} | {p} |");
         }
     }
@@ -286,7 +306,7 @@ pub fn run(args: &SizeArgs) -> anyhow::Result<()> {
         let rows = parse_runs(&text).with_context(|| format!("in {}", f.display()))?;
         loaded.push((study, rows));
     }
-    let pool = pool(&loaded);
+    let pooled = pool(&loaded);
     let paper = crate::paper::paper_table(&root)?;
     let mut md = format!(
         "# ΔE % against N, per protocol (mean ± standard error, seeds in brackets)\n\nFrom: {}\n\n",
@@ -300,12 +320,12 @@ pub fn run(args: &SizeArgs) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    md.push_str(&table(&pool, &args.inflations, &paper));
+    md.push_str(&table(&pooled, &args.inflations, &paper));
     let out = root.join("target/paper");
     std::fs::create_dir_all(&out)?;
     amorph_io::write_atomic(&out.join("protocol-size.md"), md.as_bytes())?;
-    amorph_io::write_atomic(&out.join("protocol-size.csv"), csv(&pool).as_bytes())?;
-    let panels = panels(&pool, &args.inflations, &paper);
+    amorph_io::write_atomic(&out.join("protocol-size.csv"), csv(&pooled.0).as_bytes())?;
+    let panels = panels(&pooled.0, &args.inflations, &paper);
     if !panels.is_empty() {
         amorph_plot::plot_panels(&out.join("protocol-size"), &panels, panels.len().min(2))?;
     }
@@ -378,6 +398,7 @@ mod tests {
             n: 80_000,
             ..small.clone()
         };
+        let paper = crate::paper::paper_table(&crate::root()).unwrap();
         let prepared = Study {
             variant: "compress".into(),
             ..small.clone()
@@ -388,13 +409,20 @@ mod tests {
                 vec![row("fire", 1, 0.05, 2.0), row("fire", 2, 0.05, 4.0)],
             ),
             (
-                big,
+                big.clone(),
                 vec![row("fire", 1, 0.05, 0.5), row("fire", 2, 0.05, 1.5)],
             ),
             (prepared, vec![row("fire", 1, 0.05, 9.0)]),
+            (
+                Study {
+                    pressure: 30.0,
+                    ..big
+                },
+                vec![row("fire", 1, 0.05, 0.01)],
+            ),
         ];
         let p = pool(&files);
-        assert_eq!(p.len(), 3, "{:?}", p.keys().collect::<Vec<_>>());
+        assert_eq!(p.0.len(), 4, "{:?}", p.0.keys().collect::<Vec<_>>());
         let md = table(&p, &[0.05], &[]);
         // fire: 3.00 ± 1.00 at 10,000, 1.00 ± 0.50 at 80,000: ratio 1/3
         let line = md.lines().find(|l| l.starts_with("| fire |")).unwrap();
@@ -410,6 +438,21 @@ mod tests {
         assert!(
             other.contains("9.00 (1)") && other.contains("| – |"),
             "{other}"
+        );
+        // the paper's column: its table at P = 0.41, its ΔE/E_b ~ 10⁻⁵ at P = 30 (the
+        // table's 7.94 there was a P = 0.41 number beside a P = 30 run)
+        let md = table(&p, &[0.05], &paper);
+        let at = |start: &str| {
+            md.lines()
+                .find(|l| l.starts_with(start))
+                .unwrap()
+                .to_string()
+        };
+        assert!(at("| fire | 0.05 |").ends_with("| 7.94 |"), "{md}");
+        let p30 = at("| fire (P = 30) | 0.05 |");
+        assert!(
+            p30.contains("0.01 (1)") && p30.ends_with("| ~0.001 (ΔE/E_b ~ 10⁻⁵) |"),
+            "{p30}"
         );
     }
 }
