@@ -61,10 +61,12 @@ pub struct ProtocolArgs {
     report: bool,
     /// Tabulate and plot the runs of a runs CSV written by this study (e.g. the committed
     /// `docs/figures/protocol-n80000-runs.csv`, whose runs live in several directories)
-    /// instead of the run directories; runs nothing. `--n`, `--pressure` and `--groups`
-    /// name the output and choose the groups, as for a run.
+    /// instead of the run directories; runs nothing. Repeat it to pool the CSVs of one
+    /// study made in several sessions or on several machines (a run in two of them must
+    /// be the same run, to the bit). `--n`, `--pressure` and `--groups` name the output
+    /// and choose the groups, as for a run.
     #[arg(long, value_name = "CSV")]
-    from_runs: Option<PathBuf>,
+    from_runs: Vec<PathBuf>,
     /// Preparation: `random` (placement, FIRE, pressure search), `compress` (the
     /// research line's stepwise compression of the wall by 0.05 from Φ = 0.80, FIRE after
     /// each step, then the pressure search), `compress-dem` (the same compression with each
@@ -501,10 +503,15 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             .collect(),
     };
     let out = crate::root().join("target/paper");
-    if let Some(csv) = &args.from_runs {
-        let text = std::fs::read_to_string(csv)
-            .with_context(|| format!("reading the runs CSV {}", csv.display()))?;
-        let rows = parse_runs(&text).with_context(|| format!("in {}", csv.display()))?;
+    if !args.from_runs.is_empty() {
+        let mut files = Vec::new();
+        for csv in &args.from_runs {
+            let text = std::fs::read_to_string(csv)
+                .with_context(|| format!("reading the runs CSV {}", csv.display()))?;
+            let rows = parse_runs(&text).with_context(|| format!("in {}", csv.display()))?;
+            files.push((csv.display().to_string(), rows));
+        }
+        let rows = merge_runs(files)?;
         std::fs::create_dir_all(&out)?;
         write_tables(&out, n, args, &chosen, &rows, &[])?;
         println!(
@@ -777,6 +784,59 @@ fn stem(n: usize, args: &ProtocolArgs) -> String {
 
 /// The header of the runs CSV, one line per run.
 pub(crate) const RUNS_HEADER: &str = "group,seed,inflation,delta_e_percent,delta_p_percent,e_b,e_1,p_f,kappa_e,kappa_o,chi2_dof,ratio,rearranged_fraction,dem_steps,fire_steps,dissipated,seconds";
+
+/// The runs of several runs CSVs of one study (named by their files), each run once:
+/// a run (group, seed, ε) found in two files must be the same run, every field but its
+/// wall time equal to the bit (a resume or a rerun of the same code reproduces it); one
+/// that differs is an error naming both files, since pooling it would count two
+/// different runs as one seed.
+pub(crate) fn merge_runs(files: Vec<(String, Vec<RunRow>)>) -> anyhow::Result<Vec<RunRow>> {
+    let mut seen: std::collections::BTreeMap<(String, u64, u64), (String, RunRow)> =
+        std::collections::BTreeMap::new();
+    let mut out = Vec::new();
+    for (name, rows) in files {
+        for r in rows {
+            let key = (r.group.clone(), r.seed, r.eps.to_bits());
+            if let Some((first, was)) = seen.get(&key) {
+                let same = |a: &RunRow, b: &RunRow| {
+                    let bits = |x: &RunRow| {
+                        [
+                            x.delta_e_percent,
+                            x.delta_p_percent,
+                            x.e_b,
+                            x.e_1,
+                            x.p_f,
+                            x.kappa_e,
+                            x.kappa_o,
+                            x.chi2_dof,
+                            x.ratio,
+                            x.rearranged,
+                            x.dissipated,
+                        ]
+                        .map(f64::to_bits)
+                    };
+                    bits(a) == bits(b) && (a.dem_steps, a.fire_steps) == (b.dem_steps, b.fire_steps)
+                };
+                if !same(was, &r) {
+                    anyhow::bail!(
+                        "{} seed {} at ε = {} is in {first} and in {name} with different numbers \
+                         (ΔE {} % and {} %): they are two different runs, not one seed of one study; \
+                         pool only CSVs of the same study (same N, P, preparation and code)",
+                        r.group,
+                        r.seed,
+                        r.eps,
+                        was.delta_e_percent,
+                        r.delta_e_percent
+                    );
+                }
+                continue;
+            }
+            seen.insert(key, (name.clone(), r.clone()));
+            out.push(r);
+        }
+    }
+    Ok(out)
+}
 
 /// Read the runs CSV that [`write_tables`] writes.
 pub(crate) fn parse_runs(text: &str) -> anyhow::Result<Vec<RunRow>> {
@@ -1154,6 +1214,40 @@ mod tests {
             dissipated: 0.0,
             seconds: 1.0,
         }
+    }
+
+    #[test]
+    fn runs_csvs_of_one_study_pool_each_run_once_and_refuse_two_runs_as_one_seed() {
+        // seeds 1-2 from one session, 2-3 from the next (seed 2 rerun: the same bits, its
+        // wall time aside; a NaN ratio compares by its bits)
+        let mut rerun = row("research", 2, 0.05, 4.0, 0.1);
+        rerun.seconds = 99.0;
+        let a = vec![
+            row("research", 1, 0.05, 2.0, 0.1),
+            row("research", 2, 0.05, 4.0, 0.1),
+        ];
+        let b = vec![rerun, row("research", 3, 0.05, 6.0, 0.1)];
+        let m = merge_runs(vec![("a.csv".into(), a.clone()), ("b.csv".into(), b)]).unwrap();
+        let seeds: Vec<u64> = m.iter().map(|r| r.seed).collect();
+        assert_eq!(seeds, vec![1, 2, 3]);
+        // the same seed at another ε is another run
+        let m = merge_runs(vec![
+            ("a.csv".into(), a.clone()),
+            ("c.csv".into(), vec![row("research", 2, 0.25, 9.0, 0.1)]),
+        ])
+        .unwrap();
+        assert_eq!(m.len(), 3);
+        // a seed whose numbers differ (another study, other code) is refused, naming both
+        let e = merge_runs(vec![
+            ("a.csv".into(), a),
+            ("d.csv".into(), vec![row("research", 2, 0.05, 4.5, 0.1)]),
+        ])
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("a.csv") && e.contains("d.csv") && e.contains("seed 2"),
+            "{e}"
+        );
     }
 
     #[test]
