@@ -284,6 +284,9 @@ fn snapshot_secs() -> Result<f64, CycleError> {
 struct StageStore<'a> {
     path: PathBuf,
     every_secs: f64,
+    /// When the stage last kept a snapshot (or began): shared by the relaxations of its
+    /// sub-steps, so that a quasi-static stage of many short relaxations is snapshotted.
+    last_save: &'a std::cell::Cell<Instant>,
     resume: Option<DemSnapshot>,
     resume_fire: Option<FireSnapshot>,
     /// The damped part's last snapshot (saved or resumed from), kept beside the FIRE
@@ -306,7 +309,9 @@ impl SnapshotStore for StageStore<'_> {
 
     fn save(&mut self, snapshot: &DemSnapshot) -> Result<(), String> {
         self.last_dem = Some(snapshot.clone());
-        self.write(self.last_dem.clone(), None)
+        self.write(self.last_dem.clone(), None)?;
+        self.last_save.set(Instant::now());
+        Ok(())
     }
 
     fn take_fire(&mut self) -> Option<FireSnapshot> {
@@ -316,11 +321,17 @@ impl SnapshotStore for StageStore<'_> {
     fn save_fire(&mut self, snapshot: &FireSnapshot) -> Result<(), String> {
         // after a damped hand-off the damped part's snapshot goes with it: a resume
         // inside the FIRE tail does not redo the dynamics
-        self.write(self.last_dem.clone(), Some(snapshot.clone()))
+        self.write(self.last_dem.clone(), Some(snapshot.clone()))?;
+        self.last_save.set(Instant::now());
+        Ok(())
     }
 
     fn every_secs(&self) -> f64 {
         self.every_secs
+    }
+
+    fn since_save_secs(&self) -> f64 {
+        self.last_save.get().elapsed().as_secs_f64()
     }
 }
 
@@ -361,6 +372,10 @@ struct PrepPartial {
 struct PrepStore<'a> {
     path: PathBuf,
     every_secs: f64,
+    /// When the preparation last kept a snapshot (or began): the interval spans its
+    /// relaxations, which at N = 80,000 are each shorter than it in a stepwise
+    /// compression of hours.
+    last_save: Instant,
     resume: Option<PackSnapshot>,
     pack: &'a PackParams,
 }
@@ -377,11 +392,17 @@ impl PackStore for PrepStore<'_> {
             pack: self.pack.clone(),
             snapshot: snapshot.clone(),
         };
-        io::write_cbor_atomic(&self.path, &p).map_err(|e| e.to_string())
+        io::write_cbor_atomic(&self.path, &p).map_err(|e| e.to_string())?;
+        self.last_save = Instant::now();
+        Ok(())
     }
 
     fn every_secs(&self) -> f64 {
         self.every_secs
+    }
+
+    fn since_save_secs(&self) -> f64 {
+        self.last_save.elapsed().as_secs_f64()
     }
 }
 
@@ -429,6 +450,7 @@ pub fn pack_with_partial(
     let mut store = PrepStore {
         path: partial.to_path_buf(),
         every_secs,
+        last_save: Instant::now(),
         resume: snapshot,
         pack,
     };
@@ -612,6 +634,7 @@ impl Ctx<'_, '_> {
             None
         };
         let first = partial.as_ref().map_or(0, |p| p.substep);
+        let last_save = std::cell::Cell::new(Instant::now());
         // wall time the stage had run before a kill: its finished relaxations and the one
         // under way, up to its snapshot (so that timing.json has the stage's whole time)
         let mut secs_before = 0.0;
@@ -655,6 +678,7 @@ impl Ctx<'_, '_> {
             let mut store = input.as_ref().map(|config| StageStore {
                 path: self.partial_path(stage),
                 every_secs,
+                last_save: &last_save,
                 resume: resume.take(),
                 resume_fire: resume_fire.take(),
                 last_dem: None,
@@ -998,6 +1022,7 @@ pub fn run_cycle(
             let mut store = PrepStore {
                 path: path.clone(),
                 every_secs,
+                last_save: Instant::now(),
                 resume: resume_prep,
                 pack: &params.pack,
             };

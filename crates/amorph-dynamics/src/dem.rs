@@ -224,8 +224,26 @@ pub struct DemSnapshot {
 pub struct Snapshots<'a> {
     /// Wall time between snapshots.
     pub every_secs: f64,
+    /// Wall time since the caller last kept a snapshot (of this run or of an earlier one
+    /// it belongs to, e.g. the previous step of a stepwise compression): the first
+    /// snapshot is due `every_secs − since_save_secs` into the run. With 0 the interval
+    /// starts with the run, and a job made of many runs each shorter than the interval
+    /// would never be snapshotted.
+    pub since_save_secs: f64,
     /// Where a snapshot goes (e.g. an atomic, checksummed file); an error stops the run.
     pub save: &'a mut dyn FnMut(&DemSnapshot) -> Result<(), String>,
+}
+
+/// The instant `secs` seconds ago: where a run's snapshot interval starts when the
+/// caller's last snapshot was `secs` ago (now itself where the clock cannot go back so
+/// far, e.g. shortly after boot, or for a negative or non-finite `secs`: a snapshot is
+/// then only later than due).
+pub fn instant_ago(secs: f64) -> Instant {
+    let now = Instant::now();
+    std::time::Duration::try_from_secs_f64(secs)
+        .ok()
+        .and_then(|d| now.checked_sub(d))
+        .unwrap_or(now)
 }
 
 /// The state of the damped dynamics of one container: velocities, the forces of the last
@@ -506,7 +524,10 @@ impl Dem {
             }
         };
         let mut stopped = stop.is_some_and(|s| met(s, &report(self, done, &sums), n));
-        let mut last_snapshot = Instant::now();
+        // the interval runs from the caller's last snapshot, not from this run's start
+        let mut last_snapshot = snapshots
+            .as_deref()
+            .map_or(t0, |sn| instant_ago(sn.since_save_secs));
         while done < steps && !stopped {
             if let Some(sn) = snapshots.as_deref_mut()
                 && done > 0
@@ -541,7 +562,7 @@ impl Dem {
         // can be redone without redoing the run
         if let Some(sn) = snapshots
             && done > 0
-            && t0.elapsed().as_secs_f64() >= sn.every_secs
+            && t0.elapsed().as_secs_f64() + sn.since_save_secs >= sn.every_secs
         {
             let builds = self.ff.neighbour_list().builds() - builds0 + carried;
             let secs = secs0 + t0.elapsed().as_secs_f64();

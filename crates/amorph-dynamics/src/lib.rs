@@ -60,7 +60,9 @@
 mod dem;
 mod inertial;
 
-pub use dem::{Dem, DemParams, DemReport, DemSnapshot, ForceMeasure, Progress, Snapshots, Stop};
+pub use dem::{
+    Dem, DemParams, DemReport, DemSnapshot, ForceMeasure, Progress, Snapshots, Stop, instant_ago,
+};
 pub use inertial::{InertialParams, MdReport, damped_md};
 
 pub use amorph_contact::{Config, ContactError, ContactParams, DVec2, ForceField, NormalDamping};

@@ -551,6 +551,7 @@ fn a_relaxation_resumed_from_a_snapshot_is_the_uninterrupted_one() {
     };
     let mut snaps = amorph_dynamics::Snapshots {
         every_secs: 0.0,
+        since_save_secs: 0.0,
         save: &mut save,
     };
     let err = dem_b

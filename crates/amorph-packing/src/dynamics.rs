@@ -125,6 +125,15 @@ pub trait SnapshotStore {
     fn save_fire(&mut self, snapshot: &FireSnapshot) -> Result<(), String>;
     /// Wall seconds between snapshots.
     fn every_secs(&self) -> f64;
+    /// Wall seconds since this store last kept a snapshot (or, before its first, since it
+    /// was made): a relaxation's first snapshot is due when this reaches
+    /// [`every_secs`](Self::every_secs), so that a job of many relaxations each shorter
+    /// than the interval (a stepwise compression at N = 80,000: hours of steps of
+    /// minutes) is snapshotted too. The default, 0, starts the interval anew with each
+    /// relaxation.
+    fn since_save_secs(&self) -> f64 {
+        0.0
+    }
 }
 
 /// [`relax_dynamics`], with the state of a damped or a FIRE relaxation kept in `store` as
@@ -224,9 +233,11 @@ fn relax_dynamics_ordered(
         Some(store) => {
             let resume = store.take();
             let every_secs = store.every_secs();
+            let since_save_secs = store.since_save_secs();
             let mut save = |s: &DemSnapshot| store.save(s);
             let mut snaps = Snapshots {
                 every_secs,
+                since_save_secs,
                 save: &mut save,
             };
             dem.relax_with(cfg, &stop, resume.as_ref(), Some(&mut snaps), &mut prog)
@@ -273,10 +284,12 @@ fn relax_fire_stored(
     let mut ff = amorph_contact::ForceField::new(cfg, contact)?;
     let resume = st.take_fire();
     let every_secs = st.every_secs();
+    let since_save_secs = st.since_save_secs();
     let mut save = |s: &FireSnapshot| st.save_fire(s);
     let snaps = FireSnapshots {
         resume,
         every_secs,
+        since_save_secs,
         save: &mut save,
     };
     crate::relax::relax_field_resumable(&mut ff, cfg, fire, stage, Some(snaps), progress)

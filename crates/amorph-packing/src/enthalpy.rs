@@ -248,7 +248,7 @@ pub(crate) fn enthalpy_search(
                             seconds_before + t0.elapsed().as_secs_f64(),
                         )
                     };
-                    let every = st.every_secs();
+                    let every = (st.every_secs(), st.since_save_secs());
                     let mut save = |f: &FireSnapshot| {
                         st.save(&PackSnapshot {
                             stage: stage.clone(),

@@ -183,6 +183,9 @@ pub(crate) struct FireSnapshots<'a> {
     pub(crate) resume: Option<FireSnapshot>,
     /// Wall seconds between snapshots (checked every 1000 steps).
     pub(crate) every_secs: f64,
+    /// Wall seconds since the store last kept a snapshot (the first is due
+    /// `every_secs − since_save_secs` into the relaxation).
+    pub(crate) since_save_secs: f64,
     /// Keeps a snapshot; an error stops the relaxation.
     pub(crate) save: &'a mut dyn FnMut(&FireSnapshot) -> Result<(), String>,
 }
@@ -227,7 +230,10 @@ pub(crate) fn relax_field_resumable(
     let result = match snaps {
         None => fire_on_pool(&mut obj, x, &mut run, stage, None, progress),
         Some(FireSnapshots {
-            every_secs, save, ..
+            every_secs,
+            since_save_secs,
+            save,
+            ..
         }) => {
             let make = |o: &DiskObjective<'_>, x: &[f64], st: &FireState| {
                 FireSnapshot::take(
@@ -244,7 +250,7 @@ pub(crate) fn relax_field_resumable(
                 x,
                 &mut run,
                 stage,
-                Some((every_secs, &make, save)),
+                Some(((every_secs, since_save_secs), &make, save)),
                 progress,
             )
         }
@@ -317,9 +323,10 @@ pub(crate) fn relax_lbfgs(
 }
 
 /// How a paused FIRE run becomes a snapshot (on the pool, beside the run), and where the
-/// snapshot goes (on the caller's thread), with the seconds between snapshots.
+/// snapshot goes (on the caller's thread), with the seconds between snapshots and those
+/// since the caller's last one (the first is due `every − since` into the run).
 pub(crate) type Snap<'a, O> = (
-    f64,
+    (f64, f64),
     &'a (dyn Fn(&O, &[f64], &FireState) -> FireSnapshot + Sync),
     &'a mut dyn FnMut(&FireSnapshot) -> Result<(), String>,
 );
@@ -342,9 +349,9 @@ pub(crate) fn fire_on_pool<O: Objective + Send>(
     snap: Option<Snap<'_, O>>,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<FireReport, PackingError> {
-    let (every, make, mut save) = match snap {
-        Some((e, m, s)) => (Some(e), Some(m), Some(s)),
-        None => (None, None, None),
+    let (every, since, make, mut save) = match snap {
+        Some(((e, since), m, s)) => (Some(e), since, Some(m), Some(s)),
+        None => (None, 0.0, None, None),
     };
     // The run, pausing for snapshots; `report` gets progress samples and snapshots (and
     // returns whether keeping the snapshot failed, which stops the run).
@@ -352,7 +359,8 @@ pub(crate) fn fire_on_pool<O: Objective + Send>(
                  x: &mut [f64],
                  run: &mut Fire<'_>,
                  report: &mut dyn FnMut(Msg) -> Result<(), String>| {
-        let mut last = std::time::Instant::now();
+        // the interval runs from the caller's last snapshot, not from this run's start
+        let mut last = amorph_dynamics::instant_ago(since);
         let mut printed = None;
         // the step the run starts or continues at is not snapshotted again (with a zero
         // interval, a pause would otherwise follow each continuation at the same step)

@@ -470,6 +470,14 @@ pub trait PackStore {
     fn save(&mut self, snapshot: &PackSnapshot) -> Result<(), String>;
     /// Wall seconds between snapshots.
     fn every_secs(&self) -> f64;
+    /// Wall seconds since this store last kept a snapshot (or, before its first, since it
+    /// was made): the first snapshot of each minimisation is due when this reaches
+    /// [`every_secs`](Self::every_secs), so that a preparation of many short relaxations
+    /// (the stepwise compression: at N = 80,000 about 90 steps of 2–3 minutes each) is
+    /// snapshotted too. The default, 0, starts the interval anew with each minimisation.
+    fn since_save_secs(&self) -> f64 {
+        0.0
+    }
 }
 
 /// A preparation interrupted inside one of its minimisations: which one, what it
@@ -721,6 +729,9 @@ impl PackStore for Tagged<'_> {
     fn every_secs(&self) -> f64 {
         self.inner.every_secs()
     }
+    fn since_save_secs(&self) -> f64 {
+        self.inner.since_save_secs()
+    }
 }
 
 /// The snapshots of one relaxation of the preparation (the initial one, a compression
@@ -795,6 +806,9 @@ impl crate::dynamics::SnapshotStore for PrepStageStore<'_> {
     }
     fn every_secs(&self) -> f64 {
         self.store.every_secs()
+    }
+    fn since_save_secs(&self) -> f64 {
+        self.store.since_save_secs()
     }
 }
 
@@ -1113,6 +1127,7 @@ pub(crate) fn relax_stored(
     };
     let start = cfg.clone();
     let every_secs = st.every_secs();
+    let since_save_secs = st.since_save_secs();
     let mut save = |f: &FireSnapshot| {
         st.save(&PackSnapshot {
             stage: stage.to_string(),
@@ -1128,6 +1143,7 @@ pub(crate) fn relax_stored(
     let snaps = FireSnapshots {
         resume,
         every_secs,
+        since_save_secs,
         save: &mut save,
     };
     relax_field_resumable(ff, cfg, fire, stage, Some(snaps), progress)

@@ -588,3 +588,73 @@ fn a_damped_relaxation_resumed_inside_its_fire_tail_is_the_uninterrupted_one() {
         check(&whole, &rerun, &format!("rerun, then FIRE snapshot {k}"));
     }
 }
+
+/// A preparation store whose interval (10⁶ s) no single relaxation reaches, but whose
+/// last snapshot was longer ago than that: the clock is the store's, not the
+/// relaxation's.
+#[derive(Default)]
+struct OverdueRecorder {
+    kept: Vec<amorph_packing::PackSnapshot>,
+}
+
+impl amorph_packing::PackStore for OverdueRecorder {
+    fn take(&mut self) -> Option<amorph_packing::PackSnapshot> {
+        None
+    }
+    fn save(&mut self, s: &amorph_packing::PackSnapshot) -> Result<(), String> {
+        self.kept.push(s.clone());
+        Ok(())
+    }
+    fn every_secs(&self) -> f64 {
+        1e6
+    }
+    fn since_save_secs(&self) -> f64 {
+        2e6
+    }
+}
+
+/// A stepwise compression is many relaxations, each shorter than the snapshot interval
+/// (at N = 80,000 about 90 damped steps of 2–3 minutes against 5 minutes): the interval
+/// runs from the preparation's last snapshot, so one that is due is taken in whichever
+/// relaxation is under way. (When each relaxation started its own interval, a damped
+/// compression of hours kept no snapshot at all, and a kill lost all of it.) The
+/// snapshots change no bit of the packing.
+#[test]
+fn a_snapshot_that_is_due_is_taken_in_the_relaxation_under_way_however_short() {
+    let p = PackParams {
+        n: 200,
+        seed: 2,
+        target: Target::Pressure {
+            p: 5.0,
+            rel_tol: 0.02,
+        },
+        route: amorph_packing::Route::Compress {
+            step: 0.05,
+            phi_dilute: 0.78,
+        },
+        dynamics: Dynamics::Dem(amorph_packing::DemRelax {
+            params: amorph_packing::DemParams {
+                dt: 5e-4,
+                gamma_n: 500.0,
+                gamma_viscous: 0.4,
+                limit_damping: false,
+            },
+            ..amorph_packing::DemRelax::default()
+        }),
+        ..PackParams::default()
+    };
+    let whole = pack(&p, &mut |_| {}).unwrap();
+    let mut rec = OverdueRecorder::default();
+    let snapped = amorph_packing::pack_resumable(&p, Some(&mut rec), &mut |_| {}).unwrap();
+    assert!(bits(&snapped.config) == bits(&whole.config));
+    let steps: std::collections::BTreeSet<&str> = rec
+        .kept
+        .iter()
+        .map(|s| s.stage.as_str())
+        .filter(|s| s.starts_with("compress "))
+        .collect();
+    assert!(
+        steps.len() >= 3,
+        "a snapshot due in every relaxation, but only these compression steps kept one: {steps:?}"
+    );
+}
