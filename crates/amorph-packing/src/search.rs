@@ -473,7 +473,7 @@ pub trait PackStore {
     /// Wall seconds since this store last kept a snapshot (or, before its first, since it
     /// was made): the first snapshot of each minimisation is due when this reaches
     /// [`every_secs`](Self::every_secs), so that a preparation of many short relaxations
-    /// (the stepwise compression: at N = 80,000 about 90 steps of 2–3 minutes each) is
+    /// (the stepwise compression: at N = 80,000 about 95 steps of 1–3 minutes each) is
     /// snapshotted too. The default, 0, starts the interval anew with each minimisation.
     fn since_save_secs(&self) -> f64 {
         0.0

@@ -400,13 +400,10 @@ fn a_compression_resumed_inside_any_step_is_the_uninterrupted_one() {
     assert!(e.contains("does not belong to this compression"), "{e}");
 }
 
-/// A compression whose steps are relaxed by damped dynamics handing off to FIRE (the
-/// research line's preparation): resumed in the damped part, in the FIRE tail with the
-/// damped end state, and in the tail without it (the dynamics rerun), it is the
-/// uninterrupted packing.
-#[test]
-fn a_damped_compression_resumed_in_either_part_is_the_uninterrupted_one() {
-    let p = PackParams {
+/// The research line's preparation, small: 200 disks compressed stepwise to P = 5, each
+/// step relaxed by its damping (γ_n = 500 + γ_v = 0.4, dt = 5·10⁻⁴).
+fn damped_compression() -> PackParams {
+    PackParams {
         n: 200,
         seed: 2,
         target: Target::Pressure {
@@ -424,21 +421,32 @@ fn a_damped_compression_resumed_in_either_part_is_the_uninterrupted_one() {
                 gamma_viscous: 0.4,
                 limit_damping: false,
             },
-            // an early hand-off (after 3000 steps or at rest), so that FIRE's tails are
-            // long enough to be snapshotted
-            handoff: Some(amorph_packing::Handoff {
-                after_steps: 3000,
-                ..amorph_packing::Handoff::default()
-            }),
             ..amorph_packing::DemRelax::default()
         }),
-        // and a short FIRE step, for the same reason
-        fire: FireParams {
-            dt_start: 0.002,
-            dt_max: 0.005,
-            ..FireParams::default()
-        },
         ..PackParams::default()
+    }
+}
+
+/// A compression whose steps are relaxed by damped dynamics handing off to FIRE (the
+/// research line's preparation): resumed in the damped part, in the FIRE tail with the
+/// damped end state, and in the tail without it (the dynamics rerun), it is the
+/// uninterrupted packing.
+#[test]
+fn a_damped_compression_resumed_in_either_part_is_the_uninterrupted_one() {
+    let mut p = damped_compression();
+    // an early hand-off (after 3000 steps or at rest), so that FIRE's tails are long
+    // enough to be snapshotted
+    if let Dynamics::Dem(d) = &mut p.dynamics {
+        d.handoff = Some(amorph_packing::Handoff {
+            after_steps: 3000,
+            ..amorph_packing::Handoff::default()
+        });
+    }
+    // and a short FIRE step, for the same reason
+    p.fire = FireParams {
+        dt_start: 0.002,
+        dt_max: 0.005,
+        ..FireParams::default()
     };
     let pick = |kept: &[amorph_packing::PackSnapshot]| {
         let step = |s: &amorph_packing::PackSnapshot| s.stage.starts_with("compress ");
@@ -614,35 +622,14 @@ impl amorph_packing::PackStore for OverdueRecorder {
 }
 
 /// A stepwise compression is many relaxations, each shorter than the snapshot interval
-/// (at N = 80,000 about 90 damped steps of 2–3 minutes against 5 minutes): the interval
+/// (at N = 80,000 about 95 damped steps of 1–3 minutes against 5 minutes): the interval
 /// runs from the preparation's last snapshot, so one that is due is taken in whichever
 /// relaxation is under way. (When each relaxation started its own interval, a damped
 /// compression of hours kept no snapshot at all, and a kill lost all of it.) The
 /// snapshots change no bit of the packing.
 #[test]
 fn a_snapshot_that_is_due_is_taken_in_the_relaxation_under_way_however_short() {
-    let p = PackParams {
-        n: 200,
-        seed: 2,
-        target: Target::Pressure {
-            p: 5.0,
-            rel_tol: 0.02,
-        },
-        route: amorph_packing::Route::Compress {
-            step: 0.05,
-            phi_dilute: 0.78,
-        },
-        dynamics: Dynamics::Dem(amorph_packing::DemRelax {
-            params: amorph_packing::DemParams {
-                dt: 5e-4,
-                gamma_n: 500.0,
-                gamma_viscous: 0.4,
-                limit_damping: false,
-            },
-            ..amorph_packing::DemRelax::default()
-        }),
-        ..PackParams::default()
-    };
+    let p = damped_compression();
     let whole = pack(&p, &mut |_| {}).unwrap();
     let mut rec = OverdueRecorder::default();
     let snapped = amorph_packing::pack_resumable(&p, Some(&mut rec), &mut |_| {}).unwrap();
