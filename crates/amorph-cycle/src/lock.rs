@@ -1,6 +1,9 @@
-//! The run directory's lock: `DIR/.lock`, created exclusively, holding the writer's pid and
-//! host, removed when the writer is done (also on error). A lock whose process is gone
-//! (same host, no `/proc/<pid>`) is stale and is taken over.
+//! The run directory's lock: `DIR/.lock`, created exclusively, holding the writer's pid,
+//! host and (on Linux) the process's start time, removed when the writer is done (also on
+//! error). A lock whose process is gone is stale and is taken over. On the same host a
+//! process is gone when `/proc/<pid>` is missing, when it is a zombie (killed, not yet
+//! reaped by its parent: the moment right after `kill -9`), or when the pid now belongs to
+//! a process started at another time (the pid was reused).
 
 use std::fs;
 use std::io::Write;
@@ -18,40 +21,70 @@ pub struct LockOwner {
     pub pid: u32,
     /// Host name.
     pub host: String,
+    /// The process's start time, in clock ticks after boot (`/proc/<pid>/stat` field 22);
+    /// `None` where it cannot be read, and in locks written before it was recorded.
+    pub start: Option<u64>,
+}
+
+/// A process's state letter and start time from `/proc/<pid>/stat` (`None` if it cannot
+/// be read). The command name (field 2) is in parentheses and may hold spaces or
+/// parentheses itself, so the fields are counted after its last `)`.
+fn proc_stat(pid: u32) -> Option<(char, u64)> {
+    let text = fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    parse_stat(&text)
+}
+
+fn parse_stat(text: &str) -> Option<(char, u64)> {
+    let rest = &text[text.rfind(')')? + 1..];
+    let mut fields = rest.split_whitespace();
+    let state = fields.next()?.chars().next()?;
+    // after the state (field 3), the start time is field 22: 19 fields further on
+    let start = fields.nth(18)?.parse().ok()?;
+    Some((state, start))
 }
 
 impl LockOwner {
     /// This process on this host.
     pub fn this_process() -> Self {
+        let pid = std::process::id();
         LockOwner {
-            pid: std::process::id(),
+            pid,
             host: host_name(),
+            start: proc_stat(pid).map(|(_, start)| start),
         }
     }
 
     /// The lock file's contents.
     pub fn to_text(&self) -> String {
-        format!("pid={}\nhost={}\n", self.pid, self.host)
+        let mut text = format!("pid={}\nhost={}\n", self.pid, self.host);
+        if let Some(start) = self.start {
+            text.push_str(&format!("start={start}\n"));
+        }
+        text
     }
 
     /// Parse a lock file's contents (`None` if it is not one).
     pub fn parse(text: &str) -> Option<Self> {
         let mut pid = None;
         let mut host = None;
+        let mut start = None;
         for line in text.lines() {
             match line.split_once('=') {
                 Some(("pid", v)) => pid = v.trim().parse().ok(),
                 Some(("host", v)) => host = Some(v.trim().to_string()),
+                Some(("start", v)) => start = v.trim().parse().ok(),
                 _ => {}
             }
         }
         Some(LockOwner {
             pid: pid?,
             host: host?,
+            start,
         })
     }
 
-    /// Whether the owner still runs: on this host, whether `/proc/<pid>` exists; on
+    /// Whether the owner still runs. On this host: `/proc/<pid>` exists, the process is
+    /// not a zombie, and (if the lock recorded it) it started when the writer did. On
     /// another host it cannot be known, so it is taken to run.
     pub fn is_alive(&self) -> bool {
         if self.host != host_name() {
@@ -61,7 +94,17 @@ impl LockOwner {
         if !Path::new("/proc/self").exists() {
             return true;
         }
-        Path::new("/proc").join(self.pid.to_string()).exists()
+        if !Path::new("/proc").join(self.pid.to_string()).exists() {
+            return false;
+        }
+        match proc_stat(self.pid) {
+            // 'Z' zombie, 'X' dead: killed and not yet (or just) reaped
+            Some((state, _)) if state == 'Z' || state == 'X' => false,
+            Some((_, start)) => self.start.is_none_or(|s| s == start),
+            // it exists but its stat cannot be read (it exited in between, or /proc is
+            // restricted): exited if it is gone now, else take it to run
+            None => Path::new("/proc").join(self.pid.to_string()).exists(),
+        }
     }
 }
 
@@ -250,6 +293,7 @@ mod tests {
         let dead = LockOwner {
             pid: dead_pid(),
             host: host_name(),
+            start: None,
         };
         assert!(!dead.is_alive());
         fs::write(d.join(LOCK_FILE), dead.to_text()).unwrap();
@@ -267,6 +311,61 @@ mod tests {
             !d.join(LOCK_FILE).exists(),
             "the lock is removed when dropped"
         );
+    }
+
+    #[test]
+    fn a_killed_process_not_yet_reaped_and_a_reused_pid_do_not_hold_a_lock() {
+        if !Path::new("/proc/self/stat").exists() {
+            eprintln!("skipped: no /proc on this system");
+            return;
+        }
+        // a child that has exited but is not waited for stays a zombie, with /proc/<pid>
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let pid = child.id();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while proc_stat(pid).map(|(s, _)| s) != Some('Z') {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the child never exited"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert!(Path::new("/proc").join(pid.to_string()).exists());
+        let zombie = LockOwner {
+            pid,
+            host: host_name(),
+            start: None,
+        };
+        assert!(!zombie.is_alive(), "a zombie holds no lock");
+        let d = scratch("zombie");
+        fs::write(d.join(LOCK_FILE), zombie.to_text()).unwrap();
+        assert!(refuse_if_live(&d).is_ok());
+        child.wait().unwrap();
+
+        // this process is alive, but not as a process that started at another time
+        let me = LockOwner::this_process();
+        assert!(me.start.is_some() && me.is_alive());
+        let reused = LockOwner {
+            start: me.start.map(|s| s + 1),
+            ..me.clone()
+        };
+        assert!(!reused.is_alive(), "a reused pid holds no lock");
+        // a lock written without a start time is judged by the pid alone
+        let old = LockOwner { start: None, ..me };
+        assert!(old.is_alive());
+        assert_eq!(LockOwner::parse(&old.to_text()), Some(old));
+    }
+
+    #[test]
+    fn the_stat_line_is_read_after_the_command_names_last_parenthesis() {
+        let line =
+            "4120 (a b) c)) S 1 4120 4120 0 -1 4194560 100 0 0 0 5 6 0 0 20 0 3 0 987654 1 2";
+        assert_eq!(parse_stat(line), Some(('S', 987654)));
+        assert_eq!(parse_stat("4120 (x) Z 1"), None);
+        if let Ok(own) = fs::read_to_string("/proc/self/stat") {
+            let start = parse_stat(&own).map(|(_, start)| start);
+            assert!(start.is_some() && start == LockOwner::this_process().start);
+        }
     }
 
     #[test]
