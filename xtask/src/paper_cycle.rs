@@ -55,16 +55,28 @@ impl PaperArgs {
     }
 }
 
+/// A wall time as `1h02m03s`, `2m03s` or `3s`.
+pub(crate) fn elapsed(secs: u64) -> String {
+    let (h, m, s) = (secs / 3600, secs / 60 % 60, secs % 60);
+    match (h, m) {
+        (0, 0) => format!("{s}s"),
+        (0, _) => format!("{m}m{s:02}s"),
+        _ => format!("{h}h{m:02}m{s:02}s"),
+    }
+}
+
 fn out_dir() -> PathBuf {
     crate::root().join("target/paper")
 }
 
 /// Prints stages, notes (a resumed damped leg among them) and, at most every
-/// `every_secs` seconds, a relaxation's progress.
+/// `every_secs` seconds, a relaxation's progress with the wall time since the printer was
+/// made (runs at paper size take hours: the log then says how long each part took).
 pub(crate) fn progress_printer_every(
     every_secs: f64,
 ) -> impl FnMut(&CycleEvent) -> ControlFlow<()> {
-    let mut last = Instant::now();
+    let start = Instant::now();
+    let mut last = start;
     move |ev| {
         match ev {
             CycleEvent::Stage(s) => eprintln!("  stage {s} ..."),
@@ -78,7 +90,10 @@ pub(crate) fn progress_printer_every(
                 f_max,
             }) => {
                 if last.elapsed().as_secs_f64() > every_secs {
-                    eprintln!("    {stage}: step {step}, F_max {f_max:.2e}, E {energy:.6e}");
+                    eprintln!(
+                        "    {stage}: step {step}, F_max {f_max:.2e}, E {energy:.6e} [{}]",
+                        elapsed(start.elapsed().as_secs())
+                    );
                     last = Instant::now();
                 }
             }
@@ -437,4 +452,19 @@ pub fn elastic(args: &PaperArgs) -> anyhow::Result<()> {
         out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::elapsed;
+
+    #[test]
+    fn wall_times_read_as_hours_minutes_and_seconds() {
+        assert_eq!(elapsed(0), "0s");
+        assert_eq!(elapsed(59), "59s");
+        assert_eq!(elapsed(60), "1m00s");
+        assert_eq!(elapsed(3599), "59m59s");
+        assert_eq!(elapsed(3600 + 2 * 60 + 3), "1h02m03s");
+        assert_eq!(elapsed(30 * 3600), "30h00m00s");
+    }
 }
