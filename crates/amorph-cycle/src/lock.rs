@@ -94,15 +94,12 @@ impl LockOwner {
         if !Path::new("/proc/self").exists() {
             return true;
         }
-        if !Path::new("/proc").join(self.pid.to_string()).exists() {
-            return false;
-        }
         match proc_stat(self.pid) {
             // 'Z' zombie, 'X' dead: killed and not yet (or just) reaped
             Some((state, _)) if state == 'Z' || state == 'X' => false,
             Some((_, start)) => self.start.is_none_or(|s| s == start),
-            // it exists but its stat cannot be read (it exited in between, or /proc is
-            // restricted): exited if it is gone now, else take it to run
+            // no such process, or its stat cannot be read (/proc restricted): judge by
+            // whether /proc/<pid> is there
             None => Path::new("/proc").join(self.pid.to_string()).exists(),
         }
     }
