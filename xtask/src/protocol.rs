@@ -82,6 +82,15 @@ pub struct ProtocolArgs {
     /// 10⁻⁵; 5·10⁻⁴ is stable with the 5× wall and takes a fifth of the default's steps).
     #[arg(long, default_value_t = 1e-4, value_parser = positive_dt)]
     prep_dt: f64,
+    /// Start the seed's preparation from FILE: a snapshot of the same stepwise compression
+    /// (`--prep compress` or `compress-dem`) to a lower pressure, taken inside its
+    /// compression (that run's `checkpoints/prepared.partial.cbor`, or a committed one in
+    /// `data/checkpoints/`, unpacked). The steps up to there are the ones this pressure's
+    /// compression makes, to the bit, so a study at P = 30 need not redo the hours of a
+    /// P = 0.41 study's compression. One seed only (`--seed-from S --seeds S`); used when
+    /// the seed's preparation has not started, ignored once it has.
+    #[arg(long, value_name = "FILE")]
+    prep_from: Option<PathBuf>,
 }
 
 /// A time step: a finite number > 0.
@@ -467,6 +476,14 @@ fn check_seed_range(seed_from: u64, seeds: u64) -> anyhow::Result<()> {
 pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let n = args.n.unwrap_or(if args.full { 80_000 } else { 10_000 });
     check_seed_range(args.seed_from, args.seeds)?;
+    if let Some(f) = &args.prep_from {
+        if !args.prep.starts_with("compress") || args.seed_from != args.seeds {
+            anyhow::bail!(
+                "--prep-from {} continues one seed's stepwise compression: give it with --prep compress or compress-dem and one seed (--seed-from S --seeds S)",
+                f.display()
+            );
+        }
+    }
     if args.prep_dt != 1e-4 && args.prep != "compress-dem" {
         anyhow::bail!(
             "--prep-dt sets the time step of the damped preparation: give it with --prep compress-dem"
@@ -634,6 +651,14 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 if ck.exists() && !dir.join("checkpoints/prepared.cbor").exists() {
                     std::fs::create_dir_all(dir.join("checkpoints"))?;
                     std::fs::copy(&ck, dir.join("checkpoints/prepared.cbor"))?;
+                }
+                if let Some(from) = &args.prep_from
+                    && !ck.exists()
+                    && !dir.join("checkpoints").exists()
+                {
+                    let to = dir.join("checkpoints/prepared.partial.cbor");
+                    let note = amorph_cycle::branch_preparation(from, &params.pack, &to)?;
+                    eprintln!("protocol: {} seed {seed}: {note}", g.name);
                 }
                 let resume = dir.join("checkpoints").exists();
                 eprintln!("protocol: {} seed {seed} (N = {n}) ...", g.name);
@@ -1282,6 +1307,26 @@ mod tests {
             .p;
         let e = run(&a).unwrap_err().to_string();
         assert!(e.contains("--prep compress-dem"), "{e}");
+        // a branched preparation needs a compression and one seed, checked before any work
+        for a in [
+            &["--prep-from", "x.cbor", "--n", "50", "--seeds", "1"][..],
+            &[
+                "--prep-from",
+                "x.cbor",
+                "--prep",
+                "compress",
+                "--n",
+                "50",
+                "--seeds",
+                "2",
+            ],
+        ] {
+            let e = run(&parse(a).unwrap().p).unwrap_err().to_string();
+            assert!(
+                e.contains("--prep-from x.cbor") && e.contains("one seed"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

@@ -10,7 +10,7 @@ use amorph_dynamics::DemSnapshot;
 use amorph_dynamics::{InertialParams, damped_md};
 use amorph_packing::{
     Dynamics, FireParams, FireSnapshot, PackParams, PackSnapshot, PackStore, Packing, Progress,
-    RelaxReport, SnapshotStore, pack_resumable, relax_dynamics_resumable,
+    RelaxReport, SnapshotStore, Target, pack_resumable, relax_dynamics_resumable,
 };
 use serde::{Deserialize, Serialize};
 
@@ -464,6 +464,104 @@ pub fn pack_with_partial(
         })?;
     }
     Ok(pk)
+}
+
+/// Starts the preparation `pack`, a stepwise compression to a target pressure, from the
+/// snapshot of the same compression to a lower pressure, taken inside its compression
+/// (`from`: the `checkpoints/prepared.partial.cbor` of that run, or `amorph pack`'s
+/// partial file), by writing `to`, the partial file that `pack`'s run then resumes.
+///
+/// Why this is the preparation at the higher pressure, to the bit: the compression's
+/// steps do not depend on the target until one's relaxed pressure exceeds it. Every step
+/// before the snapshot's stayed below the lower target (else that compression would have
+/// stopped), hence below the higher one, so `pack` makes those same steps, and the step
+/// under way (its wall radius and its relaxation) does not depend on the target either.
+/// At N = 80,000 that is the hours of the compression up to the lower pressure, which a
+/// study at two pressures then runs once.
+///
+/// Refused, with the reason: a `to` that exists (a run already under way); a `from` of
+/// other parameters than `pack` apart from the target pressure (naming the differences);
+/// a route that is not the stepwise compression; a target that is not higher; a snapshot
+/// taken in the pressure search, which depends on the target. Returns a note on what
+/// the preparation continues.
+pub fn branch_preparation(from: &Path, pack: &PackParams, to: &Path) -> Result<String, CycleError> {
+    if to.exists() {
+        return Err(CycleError::Directory(format!(
+            "{} already holds a preparation's snapshot: resume it, or delete it to start the preparation from {}",
+            to.display(),
+            from.display()
+        )));
+    }
+    if !matches!(pack.route, amorph_packing::Route::Compress { .. }) {
+        return Err(CycleError::BadParameter(
+            "only a stepwise compression (route Compress) can be continued to another pressure: its steps do not depend on the target, a random placement's pressure search does"
+                .into(),
+        ));
+    }
+    let p: PrepPartial = io::read_cbor_versioned(from, PREP_PARTIAL_KIND, PREP_PARTIAL_VERSION)?;
+    let (Target::Pressure { p: lower, .. }, Target::Pressure { p: higher, .. }) =
+        (p.pack.target, pack.target)
+    else {
+        return Err(CycleError::BadParameter(format!(
+            "{} and this preparation must both be compressions to a target pressure",
+            from.display()
+        )));
+    };
+    if higher.partial_cmp(&lower) != Some(std::cmp::Ordering::Greater) {
+        return Err(CycleError::BadParameter(format!(
+            "{} compresses to P = {lower}; only a higher target pressure (not {higher}) makes the same compression steps",
+            from.display()
+        )));
+    }
+    let wrap = |pack: &PackParams| CycleParams {
+        pack: pack.clone(),
+        ..CycleParams::default()
+    };
+    let then = PackParams {
+        target: pack.target,
+        ..p.pack.clone()
+    };
+    same_run(&wrap(&then), &wrap(pack), true, from)?;
+    let stage = &p.snapshot.stage;
+    let in_compression = stage == "initial"
+        || stage
+            .strip_prefix("compress ")
+            .is_some_and(|k| k.parse::<usize>().is_ok());
+    if !in_compression {
+        return Err(CycleError::BadParameter(format!(
+            "{}'s snapshot is in the {stage:?} minimisation of the pressure search, which depends on the target pressure: only a snapshot inside the compression (stage \"initial\" or \"compress K\") can be continued to another pressure",
+            from.display()
+        )));
+    }
+    let reached = p
+        .snapshot
+        .compression
+        .iter()
+        .map(|s| s.pressure)
+        .fold(0.0f64, f64::max);
+    if reached > lower {
+        return Err(CycleError::BadParameter(format!(
+            "{}'s compression already reached P = {reached} > its target {lower}: it is not a snapshot of that compression",
+            from.display()
+        )));
+    }
+    if let Some(dir) = to.parent() {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CycleError::Directory(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    let note = format!(
+        "continuing the compression to P = {higher} from the snapshot of its compression to P = {lower} ({}), inside its {stage} minimisation ({}at step {}; the {} steps before it reached P ≤ {reached:e})",
+        from.display(),
+        prep_part(&p.snapshot),
+        p.snapshot.steps(),
+        p.snapshot.compression.len()
+    );
+    let branched = PrepPartial {
+        pack: pack.clone(),
+        ..p
+    };
+    io::write_cbor_atomic(to, &branched)?;
+    Ok(note)
 }
 
 /// Which part of a damped relaxation a preparation's snapshot is in, for the resume note.
@@ -1392,6 +1490,145 @@ mod tests {
             })
             .is_err()
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Keeps every snapshot of a preparation (a snapshot at each opportunity).
+    #[derive(Default)]
+    struct Recorder(Vec<PackSnapshot>);
+
+    impl PackStore for Recorder {
+        fn take(&mut self) -> Option<PackSnapshot> {
+            None
+        }
+        fn save(&mut self, s: &PackSnapshot) -> Result<(), String> {
+            self.0.push(s.clone());
+            Ok(())
+        }
+        fn every_secs(&self) -> f64 {
+            0.0
+        }
+    }
+
+    fn positions_bits(c: &Config) -> Vec<u64> {
+        c.pos
+            .iter()
+            .flat_map(|p| [p.x.to_bits(), p.y.to_bits()])
+            .chain([c.r_out.to_bits()])
+            .collect()
+    }
+
+    /// A stepwise compression to P = 20, branched from inside the last step of the same
+    /// compression to P = 1 (the step whose pressure first exceeded 1), is bitwise the
+    /// uninterrupted compression to 20: the same packing, compression steps and
+    /// search. What the branch refuses is refused with its reason.
+    #[test]
+    fn a_compression_branched_to_a_higher_pressure_is_the_uninterrupted_one() {
+        let at = |p: f64| PackParams {
+            n: 300,
+            seed: 3,
+            target: Target::Pressure { p, rel_tol: 0.02 },
+            route: amorph_packing::Route::Compress {
+                step: 0.01,
+                phi_dilute: 0.80,
+            },
+            pressure_search: amorph_packing::PressureSearch::Bracket,
+            ..PackParams::default()
+        };
+        let (lo, hi) = (at(1.0), at(20.0));
+        let mut rec = Recorder::default();
+        let low = pack_resumable(&lo, Some(&mut rec), &mut |_| {}).unwrap();
+        let last = low.compression.len();
+        assert!(last >= 3, "a compression of {last} steps says little");
+        let snap = rec
+            .0
+            .iter()
+            .rfind(|s| s.stage == format!("compress {last}") && s.steps() > 0)
+            .expect("a snapshot inside the last compression step")
+            .clone();
+        let dir = scratch("branch");
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |name: &str, pack: &PackParams, snapshot: &PackSnapshot| {
+            let f = dir.join(name);
+            io::write_cbor_atomic(
+                &f,
+                &PrepPartial {
+                    magic: PREP_PARTIAL_KIND.into(),
+                    format_version: PREP_PARTIAL_VERSION,
+                    pack: pack.clone(),
+                    snapshot: snapshot.clone(),
+                },
+            )
+            .unwrap();
+            f
+        };
+        let from = write("low.partial.cbor", &lo, &snap);
+        let to = dir.join("high/prepared.partial.cbor");
+        let note = branch_preparation(&from, &hi, &to).unwrap();
+        assert!(note.contains(&format!("compress {last}")), "{note}");
+        let branched = pack_with_partial(&hi, &to, true, &mut |_| {}, &mut |_| {}).unwrap();
+        let whole = amorph_packing::pack(&hi, &mut |_| {}).unwrap();
+        assert!(
+            whole.compression.len() > last,
+            "P = 20 needs more steps: {:?} and {:?}",
+            low.compression
+                .iter()
+                .map(|s| s.pressure)
+                .collect::<Vec<_>>(),
+            whole
+                .compression
+                .iter()
+                .map(|s| s.pressure)
+                .collect::<Vec<_>>()
+        );
+        assert!(
+            positions_bits(&branched.config) == positions_bits(&whole.config),
+            "the branched preparation is another packing"
+        );
+        assert_eq!(branched.compression, whole.compression);
+        assert_eq!(branched.search, whole.search);
+        assert!(!to.exists(), "the partial file outlived the preparation");
+
+        let refused = |from: &Path, pack: &PackParams| match branch_preparation(
+            from,
+            pack,
+            &dir.join("x.cbor"),
+        ) {
+            Err(e) => e.to_string(),
+            Ok(n) => panic!("branched: {n}"),
+        };
+        // not a higher pressure
+        assert!(refused(&from, &lo).contains("only a higher target"));
+        // another compression (seed) is named
+        let e = refused(
+            &from,
+            &PackParams {
+                seed: 4,
+                ..hi.clone()
+            },
+        );
+        assert!(e.contains("seed: 3 → 4"), "{e}");
+        // another route
+        let e = refused(
+            &from,
+            &PackParams {
+                route: amorph_packing::Route::Random,
+                ..hi.clone()
+            },
+        );
+        assert!(e.contains("stepwise compression"), "{e}");
+        // a snapshot of the pressure search
+        let search = rec
+            .0
+            .iter()
+            .find(|s| s.stage.starts_with("P search"))
+            .expect("a snapshot of the search");
+        let e = refused(&write("search.partial.cbor", &lo, search), &hi);
+        assert!(e.contains("pressure search"), "{e}");
+        // a run already under way is not overwritten
+        std::fs::write(dir.join("x.cbor"), b"mine").unwrap();
+        assert!(refused(&from, &hi).contains("already holds"));
+        assert_eq!(std::fs::read(dir.join("x.cbor")).unwrap(), b"mine");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
