@@ -550,7 +550,7 @@ pub fn branch_preparation(from: &Path, pack: &PackParams, to: &Path) -> Result<S
             .map_err(|e| CycleError::Directory(format!("cannot create {}: {e}", dir.display())))?;
     }
     let note = format!(
-        "continuing the compression to P = {higher} from the snapshot of its compression to P = {lower} ({}), inside its {stage} minimisation ({}at step {}; the {} steps before it reached P ≤ {reached:e})",
+        "continuing the compression to P = {higher} from the snapshot of its compression to P = {lower} ({}), inside its {stage} minimisation ({}at step {}; the {} steps before it reached P ≤ {reached:.3e})",
         from.display(),
         prep_part(&p.snapshot),
         p.snapshot.steps(),
