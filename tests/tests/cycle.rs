@@ -548,6 +548,14 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
     assert!(dir.join("checkpoints/eps-0.1000-inflated.cbor").is_file());
     assert!(!dir.join("checkpoints/eps-0.1000-final.cbor").exists());
     assert!(!dir.join("results.json").exists());
+    let timed = || -> Vec<String> {
+        let t: std::collections::BTreeMap<String, f64> =
+            serde_json::from_slice(&read(&dir.join("timing.json"))).unwrap();
+        assert!(t.values().all(|s| s.is_finite() && *s >= 0.0), "{t:?}");
+        t.into_keys().collect()
+    };
+    // the finished stages' wall times are kept as they finish
+    assert_eq!(timed(), ["eps-0.1000-inflated", "prepared"]);
 
     // without resume, a directory holding checkpoints is refused
     match run_cycle(&p, &dir, false, &mut go) {
@@ -587,6 +595,17 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
     })
     .unwrap_or_else(|e| panic!("resume failed: {e}"));
     assert_eq!(resumed, ["prepared", "eps-0.1000-inflated"]);
+    // and the stages loaded from their checkpoints keep their times
+    assert_eq!(
+        timed(),
+        [
+            "eps-0.1000-final",
+            "eps-0.1000-inflated",
+            "eps-0.2500-final",
+            "eps-0.2500-inflated",
+            "prepared"
+        ]
+    );
     assert!(
         !started
             .iter()
@@ -636,6 +655,7 @@ fn interrupted_and_resumed_run_equals_uninterrupted() {
     )
     .unwrap_or_else(|e| panic!("extending the run failed: {e}"));
     assert_eq!(started, ["eps-0.1500-inflated", "eps-0.1500-final"]);
+    assert_eq!(timed().len(), 7, "{:?}", timed());
     assert_eq!(extended.rows.len(), 3);
     let json = |r: &Row| serde_json::to_string(r).unwrap();
     for (a, b) in extended.rows[..2].iter().zip(&reference.results.rows) {

@@ -386,6 +386,9 @@ pub(crate) struct RunRow {
     pub(crate) dem_steps: u64,
     pub(crate) fire_steps: u64,
     pub(crate) dissipated: f64,
+    /// Wall time of this inflation's cycle, its two relaxation stages (NaN when the run's
+    /// `timing.json` lacks one). Runs CSVs written before 2026-12-21 hold instead the sum
+    /// of the stages of the run's last invocation, whatever the inflation.
     pub(crate) seconds: f64,
 }
 
@@ -702,13 +705,22 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 }
                 res
             };
-            // wall time of the run's stages, summed (timing.json survives a resume)
-            let secs = std::fs::read(dir.join("timing.json"))
+            // wall time of each inflation's cycle: its two relaxation stages (timing.json
+            // keeps every stage's time over resumes and extensions)
+            let timing = std::fs::read(dir.join("timing.json"))
                 .ok()
                 .and_then(|b| {
                     serde_json::from_slice::<std::collections::BTreeMap<String, f64>>(&b).ok()
                 })
-                .map_or(f64::NAN, |t| t.values().sum());
+                .unwrap_or_default();
+            let cycle_secs = |eps: f64| {
+                let tag = amorph_cycle::stage_tag(eps);
+                ["inflated", "final"]
+                    .iter()
+                    .map(|leg| timing.get(&format!("{tag}-{leg}")).copied())
+                    .sum::<Option<f64>>()
+                    .unwrap_or(f64::NAN)
+            };
             for r in res
                 .rows
                 .iter()
@@ -733,11 +745,11 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                     fire_steps: r.fire_steps.iter().sum(),
                     dissipated: r.dissipated_normal.iter().sum::<f64>()
                         + r.dissipated_viscous.iter().sum::<f64>(),
-                    seconds: secs,
+                    seconds: cycle_secs(r.inflation),
                 };
                 if !report {
                     eprintln!(
-                        "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, {secs:.0} s",
+                        "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, cycle {:.0} s",
                         g.name,
                         rr.eps,
                         rr.delta_e_percent,
@@ -745,7 +757,8 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                         rr.kappa_o,
                         rr.rearranged,
                         rr.dem_steps,
-                        rr.fire_steps
+                        rr.fire_steps,
+                        rr.seconds
                     );
                 }
                 rows.push(rr);

@@ -699,6 +699,7 @@ impl Ctx<'_, '_> {
 
     fn check_stop(&mut self, stage: &str, secs: f64) -> Result<(), CycleError> {
         self.timing.push((stage.to_string(), secs));
+        write_timing(&self.dir, &self.timing)?;
         match (self.events)(&CycleEvent::Done(stage, secs)) {
             ControlFlow::Continue(()) => Ok(()),
             ControlFlow::Break(()) => Err(CycleError::Interrupted(stage.to_string())),
@@ -1256,11 +1257,25 @@ pub fn run_cycle(
     let json = serde_json::to_vec_pretty(&results)
         .map_err(|e| CycleError::Io(io::IoError::Encode(e.to_string())))?;
     io::write_atomic(&dir.join("results.json"), &json)?;
-    let timing: std::collections::BTreeMap<_, _> = ctx.timing.iter().cloned().collect();
+    write_timing(dir, &ctx.timing)?;
+    Ok(results)
+}
+
+/// `timing.json`: each stage's wall time, in seconds. Written as each stage finishes; a
+/// stage loaded from its checkpoint keeps the time it took when it ran (an earlier
+/// invocation's entry), so that the file of a run killed and resumed, or extended by more
+/// inflations, has every stage.
+fn write_timing(dir: &Path, stages: &[(String, f64)]) -> Result<(), CycleError> {
+    let path = dir.join("timing.json");
+    let mut timing: std::collections::BTreeMap<String, f64> = std::fs::read(&path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
+    timing.extend(stages.iter().cloned());
     let tj = serde_json::to_vec_pretty(&timing)
         .map_err(|e| CycleError::Io(io::IoError::Encode(e.to_string())))?;
-    io::write_atomic(&dir.join("timing.json"), &tj)?;
-    Ok(results)
+    io::write_atomic(&path, &tj)?;
+    Ok(())
 }
 
 /// The per-cycle table of a many-cycle run, one line per cycle, for plotting.
