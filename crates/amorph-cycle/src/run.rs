@@ -432,11 +432,7 @@ pub fn pack_with_partial(
         }
         let p: PrepPartial =
             io::read_cbor_versioned(partial, PREP_PARTIAL_KIND, PREP_PARTIAL_VERSION)?;
-        let wrap = |pack: &PackParams| CycleParams {
-            pack: pack.clone(),
-            ..CycleParams::default()
-        };
-        same_run(&wrap(&p.pack), &wrap(pack), true, partial)?;
+        same_preparation(&p.pack, pack, partial)?;
         note(&format!(
             "resuming the preparation inside its {} minimisation ({}at step {})",
             p.snapshot.stage,
@@ -513,15 +509,11 @@ pub fn branch_preparation(from: &Path, pack: &PackParams, to: &Path) -> Result<S
             from.display()
         )));
     }
-    let wrap = |pack: &PackParams| CycleParams {
-        pack: pack.clone(),
-        ..CycleParams::default()
-    };
     let then = PackParams {
         target: pack.target,
         ..p.pack.clone()
     };
-    same_run(&wrap(&then), &wrap(pack), true, from)?;
+    same_preparation(&then, pack, from)?;
     let stage = &p.snapshot.stage;
     let in_compression = stage == "initial"
         || stage
@@ -562,6 +554,15 @@ pub fn branch_preparation(from: &Path, pack: &PackParams, to: &Path) -> Result<S
     };
     io::write_cbor_atomic(to, &branched)?;
     Ok(note)
+}
+
+/// [`same_run`] for a preparation's parameters alone (a partial preparation file's).
+fn same_preparation(stored: &PackParams, now: &PackParams, path: &Path) -> Result<(), CycleError> {
+    let wrap = |pack: &PackParams| CycleParams {
+        pack: pack.clone(),
+        ..CycleParams::default()
+    };
+    same_run(&wrap(stored), &wrap(now), true, path)
 }
 
 /// Which part of a damped relaxation a preparation's snapshot is in, for the resume note.
@@ -1257,7 +1258,6 @@ pub fn run_cycle(
     let json = serde_json::to_vec_pretty(&results)
         .map_err(|e| CycleError::Io(io::IoError::Encode(e.to_string())))?;
     io::write_atomic(&dir.join("results.json"), &json)?;
-    write_timing(dir, &ctx.timing)?;
     Ok(results)
 }
 
