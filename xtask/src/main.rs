@@ -6,6 +6,7 @@
 //!   `amorph ensemble`; `--slurm` for a cluster).
 //! - `cargo xtask lammps`: our engine against LAMMPS on one configuration (needs `lmp`).
 //! - `cargo xtask protocol`: the protocol study (FIRE against damped dynamics, over seeds).
+//! - `cargo xtask loss-profile RUN_DIR...`: where finished runs' cycles lost their energy.
 //! - `cargo xtask aging`: many cycles at one ε over seeds (ΔE per cycle).
 //! - `cargo xtask pc-sweep`: the transition at P_c over seeds (an `amorph ensemble`).
 //! - `cargo xtask bench`: per-disk-step cost and relaxation-from-random timings.
@@ -17,6 +18,7 @@ mod aging;
 mod bench;
 mod dissipation;
 mod lammps;
+mod loss_profile;
 mod minimisers;
 mod paper;
 mod paper_cycle;
@@ -55,6 +57,8 @@ enum Task {
     Protocol(protocol::ProtocolArgs),
     /// Each protocol's ΔE % against N, pooled from the protocol study's runs CSVs.
     ProtocolSize(protocol_size::SizeArgs),
+    /// Where in the annulus finished runs' cycles lost their energy (radial profiles of ΔE).
+    LossProfile(loss_profile::LossArgs),
     /// Many cycles at one ε over seeds: ΔE per cycle against the cycle number.
     Aging(aging::AgingArgs),
     /// ΔE/E_b, ΔP/P_b, κe, κo against the preparation pressure over seeds; P_c.
@@ -79,6 +83,7 @@ fn main() -> anyhow::Result<()> {
         Task::Dissipation(a) => dissipation::run(&a),
         Task::Protocol(a) => protocol::run(&a),
         Task::ProtocolSize(a) => protocol_size::run(&a),
+        Task::LossProfile(a) => loss_profile::run(&a),
         Task::Aging(a) => aging::run(&a),
         Task::PcSweep(a) => pc_sweep::run(&a),
     }

@@ -9,7 +9,7 @@ use wide::f64x2;
 use crate::annulus::{touches_central, touches_wall};
 use crate::config::{Config, ContactError};
 use crate::cross_check::Kernel;
-use crate::hertz::hertz_force;
+use crate::hertz::{hertz_energy, hertz_force};
 use crate::neighbour::{CHUNK, ListState, NeighbourList};
 use crate::params::ContactParams;
 
@@ -530,6 +530,55 @@ impl ForceField {
         edge.sort_unstable();
         edge.dedup();
         edge
+    }
+
+    /// Each mobile disk's share of the elastic energy at `pos`: half of each disk–disk
+    /// contact's Hertz energy and all of its contacts with the wall and the central disk
+    /// (which own no share). The shares add up to [`compute`](Self::compute)'s `energy` up
+    /// to the order of the sums. For maps of where energy is stored or lost (`cargo xtask
+    /// loss-profile`); not a hot path. Does not depend on the thread count.
+    pub fn disk_energies(&mut self, pos: &[DVec2]) -> Vec<f64> {
+        assert_eq!(
+            pos.len(),
+            self.radius.len(),
+            "positions and radii differ in length"
+        );
+        self.list.ensure(pos, &self.radius, self.r_in, self.r_out);
+        let kn = self.params.kn;
+        let mut e: Vec<f64> = (0..pos.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| {
+                let (xi, ri) = (pos[i], self.radius[i]);
+                let mut s = 0.0;
+                for &j in self.list.neighbours(i) {
+                    let rj = self.radius[j as usize];
+                    let sum = ri + rj;
+                    let delta = sum - (xi - pos[j as usize]).length();
+                    if delta > 0.0 {
+                        s += 0.5 * hertz_energy(kn, ri * rj / sum, delta);
+                    }
+                }
+                s
+            })
+            .collect();
+        for i in self.edge_disks() {
+            let (xi, ri) = (pos[i], self.radius[i]);
+            let l = xi.length();
+            let d_in = ri + self.r_in - l;
+            if d_in > 0.0 {
+                e[i] += hertz_energy(kn, ri * self.r_in / (ri + self.r_in), d_in);
+            }
+            let d_out = l + ri - self.r_out;
+            if d_out > 0.0 {
+                e[i] += hertz_energy(
+                    self.params.wall_kn(),
+                    self.params.wall_reff(ri, self.r_out),
+                    d_out,
+                );
+            }
+        }
+        e
     }
 
     /// Number of contacts of each mobile disk (disks, wall and central disk count),

@@ -540,3 +540,50 @@ fn the_curvature_bound_lies_above_the_hessian_spectrum() {
         );
     }
 }
+
+/// Each disk's energy share: half of each pair, all of its wall and central-disk
+/// contacts (analytic on three disks), and the shares add up to the total energy on
+/// random dense configurations in both wall conventions and with a stiffer wall.
+#[test]
+fn disk_energies_split_the_total() {
+    let (r1, r2, d) = (0.45, 0.65, 0.02);
+    let (r_in, r_out) = (0.65, 10.0);
+    // disk 0 touches the central disk (overlap d) and disk 1 (overlap d); disk 2 touches
+    // only the wall (overlap d/2); no other contact
+    let x0 = DVec2::new(r_in + r1 - d, 0.0);
+    let x1 = x0 + DVec2::new(0.0, r1 + r2 - d);
+    let x2 = DVec2::new(-(r_out - r2 + 0.5 * d), 0.0);
+    let cfg = Config::new(vec![x0, x1, x2], vec![r1, r2, r2], r_in, r_out).unwrap();
+    let p = ContactParams {
+        wall_kn_factor: 5.0,
+        ..Default::default()
+    };
+    let u = |kn: f64, reff: f64, delta: f64| 0.4 * kn * reff.sqrt() * delta.powf(2.5);
+    let pair = u(KN, r1 * r2 / (r1 + r2), d);
+    let central = u(KN, r1 * r_in / (r1 + r_in), d);
+    let wall = u(5.0 * KN, r2, 0.5 * d);
+    let mut ff = ForceField::new(&cfg, p).unwrap();
+    let e = ff.disk_energies(&cfg.pos);
+    for (got, want) in e.iter().zip([0.5 * pair + central, 0.5 * pair, wall]) {
+        assert!((got - want).abs() < 1e-12 * want, "{e:?}");
+    }
+    for seed in 0..6u64 {
+        let n = 300;
+        let cfg = random_config(n, seed, (n as f64 * 0.9).sqrt() + 1.5);
+        for (conv, factor) in [(WallReff::Flat, 1.0), (WallReff::Lammps, 5.0)] {
+            let p = ContactParams {
+                wall_reff: conv,
+                wall_kn_factor: factor,
+                ..Default::default()
+            };
+            let (total, _) = energy_and_forces(&cfg, p);
+            let e = ForceField::new(&cfg, p).unwrap().disk_energies(&cfg.pos);
+            let sum: f64 = e.iter().sum();
+            assert!(total > 0.0 && e.iter().all(|&x| x >= 0.0));
+            assert!(
+                (sum - total).abs() < 1e-12 * total,
+                "seed {seed}: Σ shares {sum} against E {total}"
+            );
+        }
+    }
+}

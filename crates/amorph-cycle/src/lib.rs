@@ -38,6 +38,7 @@ pub mod fields;
 pub mod handoff;
 pub mod lammps;
 pub mod lock;
+pub mod loss;
 mod run;
 
 /// The file formats (the `amorph-io` crate).
