@@ -47,6 +47,8 @@ struct Cycle {
     r_out: f64,
     delta_e: f64,
     delta_e_percent: f64,
+    /// 100 (1 − (P_f/P_b)^{5/3}): ΔE % of a uniform decompression of Hertz contacts.
+    uniform_percent: f64,
     profile: LossProfile,
 }
 
@@ -175,6 +177,7 @@ fn run_dir(dir: &Path, bins: usize) -> anyhow::Result<Vec<Cycle>> {
             r_out: prepared.r_out,
             delta_e: row.delta_e,
             delta_e_percent: row.delta_e_percent,
+            uniform_percent: 100.0 * (1.0 - (row.p_f / row.p_b).powf(5.0 / 3.0)),
             profile,
         });
     }
@@ -186,17 +189,18 @@ fn csv(c: &Cycle) -> String {
     let (de, eb) = (p.inside(|b| b.delta_e), p.inside(|b| b.e_b));
     let dd = p.inside(|b| b.dissipated[0] + b.dissipated[1]);
     let mut s = String::from(
-        "r_lo,r_hi,disks,e_b,delta_e,dissipated_inflation,dissipated_deflation,rearranged,delta_e_inside,e_b_inside,dissipated_inside\n",
+        "r_lo,r_hi,disks,e_b,delta_e,abs_delta_e,dissipated_inflation,dissipated_deflation,rearranged,delta_e_inside,e_b_inside,dissipated_inside\n",
     );
     for (k, b) in p.bins.iter().enumerate() {
         let _ = writeln!(
             s,
-            "{:?},{:?},{},{:?},{:?},{:?},{:?},{},{:?},{:?},{:?}",
+            "{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{},{:?},{:?},{:?}",
             b.r_lo,
             b.r_hi,
             b.disks,
             b.e_b,
             b.delta_e,
+            b.abs_delta_e,
             b.dissipated[0],
             b.dissipated[1],
             b.rearranged,
@@ -227,15 +231,15 @@ fn table(cycles: &[Cycle], radii: &[f64]) -> String {
     let rs: Vec<String> = radii.iter().map(|r| format!("r < {r}")).collect();
     let _ = writeln!(
         s,
-        "| run | N | P_b | ε | ΔE % | ΔE | ΔE inside {} | E_b inside {} | r holding 50 % / 90 % of ΔE | same of E_b | rearranged inside {} | dissipated inside {} |",
-        rs.join(", "),
+        "| run | N | P_b | ε | ΔE % | 1 − (P_f/P_b)^5/3 | ΔE | ΔE / Σ\\|ΔE_i\\| | ΔE inside {} | \\|ΔE_i\\| inside | E_b inside | r holding 50 % / 90 % of ΔE | same of E_b | rearranged inside {} | dissipated inside {} |",
         rs.join(", "),
         rs[rs.len() / 2],
         rs[rs.len() / 2],
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(12));
+    let _ = writeln!(s, "|{}", "---|".repeat(15));
     let f = |b: &LossBin| b.delta_e;
     let g = |b: &LossBin| b.e_b;
+    let a = |b: &LossBin| b.abs_delta_e;
     let mid = radii[radii.len() / 2];
     for c in cycles {
         let p = &c.profile;
@@ -248,14 +252,17 @@ fn table(cycles: &[Cycle], radii: &[f64]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {:.2} | {:.0} % | {:.2} | {:.3} | {} | {} | {} / {} | {} / {} | {} | {} |",
+            "| {} | {} | {:.2} | {:.0} % | {:.2} | {:.2} | {:.3} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} |",
             c.label,
             c.n,
             c.pressure,
             100.0 * c.eps,
             c.delta_e_percent,
+            c.uniform_percent,
             c.delta_e,
+            fmt_frac(p.total(f) / p.total(a)),
             inside(&f),
+            inside(&a),
             inside(&g),
             fmt_r(p.radius_holding(f, 0.5)),
             fmt_r(p.radius_holding(f, 0.9)),
@@ -291,7 +298,7 @@ pub fn run(args: &LossArgs) -> anyhow::Result<()> {
         amorph_cycle::io::write_atomic(&csv_dir.join(name), csv(c).as_bytes())?;
     }
     let md = format!(
-        "# Where each cycle lost its energy (`cargo xtask loss-profile`)\n\nΔE = E_b − E_f split into the disks' shares, binned at their prepared radius ({} bins from r_in to r_out). \"Inside r < R\": the fraction of the total inside R (a loss that spans the packing follows E_b's column; one set at the central disk stays inside a fixed radius). Rearranged: moved by more than {REARRANGED_RADII} R1 over the cycle. Dissipated: energy the dampers removed over both legs (damped dynamics only).\n\n{}",
+        "# Where each cycle lost its energy (`cargo xtask loss-profile`)\n\nΔE = E_b − E_f split into the disks' shares, binned at their prepared radius ({} bins from r_in to r_out). The column 1 − (P_f/P_b)^5/3 is the ΔE % of a uniform decompression (Hertz contacts at fixed geometry). \"Inside r < R\": the fraction of the total inside R (a loss that spans the packing follows E_b's column; one set at the central disk stays inside a fixed radius). ΔE / Σ|ΔE_i| near 1: the disks lost energy nearly everywhere; much below 1: ΔE is a small difference of gains and losses, and the fractions of it inside r can leave [0, 1]. |ΔE_i| says where the energy changed either way. Rearranged: moved by more than {REARRANGED_RADII} R1 over the cycle. Dissipated: energy the dampers removed over both legs (damped dynamics only).\n\n{}",
         args.bins,
         table(&cycles, &args.radii)
     );

@@ -24,6 +24,9 @@ pub struct LossBin {
     pub e_b: f64,
     /// Their share of ΔE = E_b − E_f.
     pub delta_e: f64,
+    /// Σ |e_b,i − e_f,i| over them: where the energy changed, whatever the sign (a net
+    /// ΔE much smaller than the whole bins' sum of this has no place of its own).
+    pub abs_delta_e: f64,
     /// Energy the dampers removed from them in the inflation and the deflation leg
     /// (NaN when the cycle's dynamics has no dampers, e.g. FIRE).
     pub dissipated: [f64; 2],
@@ -82,6 +85,7 @@ pub fn loss_profile(
             disks: 0,
             e_b: 0.0,
             delta_e: 0.0,
+            abs_delta_e: 0.0,
             dissipated: [nan; 2],
             rearranged: 0,
         })
@@ -92,6 +96,7 @@ pub fn loss_profile(
         b.disks += 1;
         b.e_b += e_b[i];
         b.delta_e += e_b[i] - e_f[i];
+        b.abs_delta_e += (e_b[i] - e_f[i]).abs();
         if let Some(d) = dissipated {
             b.dissipated[0] += d[0][i];
             b.dissipated[1] += d[1][i];
@@ -232,6 +237,7 @@ mod tests {
             "all of it inside {r_all}"
         );
         assert!((p.inside_radius(|b| b.delta_e, 5.0) - 1.0).abs() < 1e-12);
+        assert_eq!(p.total(|b| b.abs_delta_e), p.total(|b| b.delta_e));
         assert!(p.inside_radius(|b| b.delta_e, 2.0) < 0.5);
         let moved = x.iter().filter(|p| p.length() < 5.0).count();
         assert_eq!(p.total(|b| b.rearranged as f64), moved as f64);
