@@ -33,6 +33,9 @@ pub struct LossArgs {
     /// Equal-width radial bins from r_in to r_out.
     #[arg(long, default_value_t = 80)]
     pub bins: usize,
+    /// Only these inflations ε (default: every inflation of each run).
+    #[arg(long, value_delimiter = ',')]
+    pub inflations: Vec<f64>,
     /// Radii at which the table gives the fraction of ΔE inside.
     #[arg(long, value_delimiter = ',', default_value = "5,10,20,40")]
     pub radii: Vec<f64>,
@@ -284,8 +287,17 @@ pub fn run(args: &LossArgs) -> anyhow::Result<()> {
     );
     let mut cycles = Vec::new();
     for dir in &args.runs {
-        cycles.extend(run_dir(dir, args.bins)?);
+        cycles.extend(
+            run_dir(dir, args.bins)?
+                .into_iter()
+                .filter(|c| args.inflations.is_empty() || args.inflations.contains(&c.eps)),
+        );
     }
+    anyhow::ensure!(
+        !cycles.is_empty(),
+        "none of the runs has an inflation among --inflations {:?}",
+        args.inflations
+    );
     let out = crate::root().join("target/paper");
     let csv_dir = out.join("loss-profile");
     std::fs::create_dir_all(&csv_dir)?;
