@@ -27,7 +27,8 @@ use anyhow::Context;
 /// Arguments of `cargo xtask loss-profile`.
 #[derive(clap::Args, Debug)]
 pub struct LossArgs {
-    /// Finished run directories (each with results.json and configs/).
+    /// Finished run directories (each with results.json and configs/); a directory
+    /// without results.json stands for its subdirectories that have one (a study's group).
     #[arg(required = true)]
     pub runs: Vec<PathBuf>,
     /// Equal-width radial bins from r_in to r_out.
@@ -102,6 +103,31 @@ fn label_of(dir: &Path) -> String {
         Some(k) => s[k + "target/protocol/".len()..].to_string(),
         None => s,
     }
+}
+
+/// The run directories: each given one that holds a results.json, and for one that does
+/// not (a study's group directory), its subdirectories that do, in name order.
+fn expand(dirs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for d in dirs {
+        if d.join("results.json").exists() {
+            out.push(d.clone());
+            continue;
+        }
+        let mut sub: Vec<PathBuf> = std::fs::read_dir(d)
+            .with_context(|| format!("{}: no such run directory", d.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join("results.json").exists())
+            .collect();
+        anyhow::ensure!(
+            !sub.is_empty(),
+            "{}: not a finished run (no results.json), and none of its subdirectories is one; give run directories (e.g. target/protocol/<study>/<group>/seed-1)",
+            d.display()
+        );
+        sub.sort();
+        out.append(&mut sub);
+    }
+    Ok(out)
 }
 
 /// The profiles of every inflation of one run directory.
@@ -286,7 +312,7 @@ pub fn run(args: &LossArgs) -> anyhow::Result<()> {
         "--radii needs positive radii"
     );
     let mut cycles = Vec::new();
-    for dir in &args.runs {
+    for dir in &expand(&args.runs)? {
         cycles.extend(
             run_dir(dir, args.bins)?
                 .into_iter()
@@ -412,6 +438,13 @@ mod tests {
         let res = run_cycle(&params, &dir, false, &mut quiet).unwrap();
         let row = &res.rows[0];
         let c = run_dir(&dir, 12).unwrap();
+        // the parent stands for its finished runs; a directory without any is refused
+        assert_eq!(
+            expand(std::slice::from_ref(&tmp)).unwrap(),
+            vec![dir.clone()]
+        );
+        let err = expand(&[dir.join("configs")]).unwrap_err().to_string();
+        assert!(err.contains("not a finished run"), "{err}");
         assert_eq!(c.len(), 1);
         let p = &c[0].profile;
         assert_eq!(p.bins.len(), 12);
