@@ -37,6 +37,14 @@ pub struct LossArgs {
     /// Only these inflations ε (default: every inflation of each run).
     #[arg(long, value_delimiter = ',')]
     pub inflations: Vec<f64>,
+    /// Also measure each run's bulk modulus K = −A dP/dA (two FIRE relaxations of its
+    /// prepared packing, strained by ∓`--strain`, to F_max < 10⁻⁹) and give each cycle's
+    /// freed area δA = A (P_b − P_f)/K in mean disk areas. Minutes per run at N = 80,000.
+    #[arg(long)]
+    pub bulk_modulus: bool,
+    /// The relative change of r_out of `--bulk-modulus`'s strains.
+    #[arg(long, default_value_t = 1e-5)]
+    pub strain: f64,
     /// Radii at which the table gives the fraction of ΔE inside.
     #[arg(long, value_delimiter = ',', default_value = "5,10,20,40")]
     pub radii: Vec<f64>,
@@ -53,6 +61,8 @@ struct Cycle {
     delta_e_percent: f64,
     /// 100 (1 − (P_f/P_b)^{5/3}): ΔE % of a uniform decompression of Hertz contacts.
     uniform_percent: f64,
+    /// The run's bulk modulus and this cycle's freed area in mean disk areas, if measured.
+    freed: Option<(f64, f64)>,
     profile: LossProfile,
 }
 
@@ -131,7 +141,7 @@ fn expand(dirs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// The profiles of every inflation of one run directory.
-fn run_dir(dir: &Path, bins: usize) -> anyhow::Result<Vec<Cycle>> {
+fn run_dir(dir: &Path, bins: usize, strain: Option<f64>) -> anyhow::Result<Vec<Cycle>> {
     let res_path = dir.join("results.json");
     let res: CycleResults = serde_json::from_slice(
         &std::fs::read(&res_path)
@@ -161,6 +171,29 @@ fn run_dir(dir: &Path, bins: usize) -> anyhow::Result<Vec<Cycle>> {
         .copied()
         .fold(f64::INFINITY, f64::min);
     let label = label_of(dir);
+    let k = match strain {
+        Some(s) => {
+            let fire = amorph_packing::FireParams {
+                f_tol: 1e-9,
+                max_steps: 3_000_000,
+                ..res.params.pack.fire.clone()
+            };
+            let b = amorph_cycle::loss::bulk_modulus(&prepared, contact, s, &fire)
+                .with_context(|| format!("{}: the bulk modulus", dir.display()))?;
+            eprintln!(
+                "{label}: K = {:.2} (affine {:.2}; P = {:.6} and {:.6} at r_out × (1 ∓ {s}), {} and {} FIRE steps)",
+                b.k, b.k_affine, b.p[0], b.p[1], b.steps[0], b.steps[1]
+            );
+            Some(b.k)
+        }
+        None => None,
+    };
+    let disk_area = prepared
+        .radius
+        .iter()
+        .map(|r| std::f64::consts::PI * r * r)
+        .sum::<f64>()
+        / n as f64;
     let mut out = Vec::new();
     for row in &res.rows {
         let tag = stage_tag(row.inflation);
@@ -207,6 +240,7 @@ fn run_dir(dir: &Path, bins: usize) -> anyhow::Result<Vec<Cycle>> {
             delta_e: row.delta_e,
             delta_e_percent: row.delta_e_percent,
             uniform_percent: 100.0 * (1.0 - (row.p_f / row.p_b).powf(5.0 / 3.0)),
+            freed: k.map(|k| (k, prepared.area() * (row.p_b - row.p_f) / k / disk_area)),
             profile,
         });
     }
@@ -260,12 +294,12 @@ fn table(cycles: &[Cycle], radii: &[f64]) -> String {
     let rs: Vec<String> = radii.iter().map(|r| format!("r < {r}")).collect();
     let _ = writeln!(
         s,
-        "| run | N | P_b | ε | ΔE % | 1 − (P_f/P_b)^5/3 | ΔE | ΔE / Σ\\|ΔE_i\\| | ΔE inside {} | \\|ΔE_i\\| inside | E_b inside | r holding 50 % / 90 % of ΔE | same of E_b | rearranged inside {} | dissipated inside {} |",
+        "| run | N | P_b | ε | ΔE % | 1 − (P_f/P_b)^5/3 | ΔE | K | freed area (disks) | ΔE / Σ\\|ΔE_i\\| | ΔE inside {} | \\|ΔE_i\\| inside | E_b inside | r holding 50 % / 90 % of ΔE | same of E_b | rearranged inside {} | dissipated inside {} |",
         rs.join(", "),
         rs[rs.len() / 2],
         rs[rs.len() / 2],
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(15));
+    let _ = writeln!(s, "|{}", "---|".repeat(17));
     let f = |b: &LossBin| b.delta_e;
     let g = |b: &LossBin| b.e_b;
     let a = |b: &LossBin| b.abs_delta_e;
@@ -281,7 +315,7 @@ fn table(cycles: &[Cycle], radii: &[f64]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {:.2} | {:.0} % | {:.2} | {:.2} | {:.3} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} |",
+            "| {} | {} | {:.2} | {:.0} % | {:.2} | {:.2} | {:.3} | {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} |",
             c.label,
             c.n,
             c.pressure,
@@ -289,6 +323,8 @@ fn table(cycles: &[Cycle], radii: &[f64]) -> String {
             c.delta_e_percent,
             c.uniform_percent,
             c.delta_e,
+            c.freed.map_or("–".into(), |f| format!("{:.0}", f.0)),
+            c.freed.map_or("–".into(), |f| format!("{:.3}", f.1)),
             fmt_frac(p.total(f) / p.total(a)),
             inside(&f),
             inside(&a),
@@ -314,7 +350,7 @@ pub fn run(args: &LossArgs) -> anyhow::Result<()> {
     let mut cycles = Vec::new();
     for dir in &expand(&args.runs)? {
         cycles.extend(
-            run_dir(dir, args.bins)?
+            run_dir(dir, args.bins, args.bulk_modulus.then_some(args.strain))?
                 .into_iter()
                 .filter(|c| args.inflations.is_empty() || args.inflations.contains(&c.eps)),
         );
@@ -336,7 +372,7 @@ pub fn run(args: &LossArgs) -> anyhow::Result<()> {
         amorph_cycle::io::write_atomic(&csv_dir.join(name), csv(c).as_bytes())?;
     }
     let md = format!(
-        "# Where each cycle lost its energy (`cargo xtask loss-profile`)\n\nΔE = E_b − E_f split into the disks' shares, binned at their prepared radius ({} bins from r_in to r_out). The column 1 − (P_f/P_b)^5/3 is the ΔE % of a uniform decompression (Hertz contacts at fixed geometry). \"Inside r < R\": the fraction of the total inside R (a loss that spans the packing follows E_b's column; one set at the central disk stays inside a fixed radius). ΔE / Σ|ΔE_i| near 1: the disks lost energy nearly everywhere; much below 1: ΔE is a small difference of gains and losses, and the fractions of it inside r can leave [0, 1]. |ΔE_i| says where the energy changed either way. Rearranged: moved by more than {REARRANGED_RADII} R1 over the cycle. Dissipated: energy the dampers removed over both legs (damped dynamics only).\n\n{}",
+        "# Where each cycle lost its energy (`cargo xtask loss-profile`)\n\nΔE = E_b − E_f split into the disks' shares, binned at their prepared radius ({} bins from r_in to r_out). The column 1 − (P_f/P_b)^5/3 is the ΔE % of a uniform decompression (Hertz contacts at fixed geometry). \"Inside r < R\": the fraction of the total inside R (a loss that spans the packing follows E_b's column; one set at the central disk stays inside a fixed radius). ΔE / Σ|ΔE_i| near 1: the disks lost energy nearly everywhere; much below 1: ΔE is a small difference of gains and losses, and the fractions of it inside r can leave [0, 1]. |ΔE_i| says where the energy changed either way. K and the freed area (with `--bulk-modulus`): the packing's bulk modulus −A dP/dA and δA = A (P_b − P_f)/K, the area by which the prepared packing would have to grow to lose the cycle's pressure drop, in mean disk areas. Rearranged: moved by more than {REARRANGED_RADII} R1 over the cycle. Dissipated: energy the dampers removed over both legs (damped dynamics only).\n\n{}",
         args.bins,
         table(&cycles, &args.radii)
     );
@@ -437,7 +473,7 @@ mod tests {
         let dir = tmp.join("run");
         let res = run_cycle(&params, &dir, false, &mut quiet).unwrap();
         let row = &res.rows[0];
-        let c = run_dir(&dir, 12).unwrap();
+        let c = run_dir(&dir, 12, None).unwrap();
         // the parent stands for its finished runs; a directory without any is refused
         assert_eq!(
             expand(std::slice::from_ref(&tmp)).unwrap(),
@@ -482,7 +518,7 @@ mod tests {
             serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap();
         other["rows"][0]["e_b"] = serde_json::json!(row.e_b * 1.01);
         std::fs::write(dir.join("results.json"), other.to_string()).unwrap();
-        let err = run_dir(&dir, 12).err().unwrap().to_string();
+        let err = run_dir(&dir, 12, None).err().unwrap().to_string();
         assert!(err.contains("not this run's"), "{err}");
         std::fs::remove_dir_all(&tmp).unwrap();
     }

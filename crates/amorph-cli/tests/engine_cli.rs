@@ -273,6 +273,77 @@ fn relaxing_a_relaxed_file_is_a_no_op() {
     }
 }
 
+/// `--scale-to R` moves the wall and scales the positions with it before relaxing: with
+/// a tolerance no state misses, the output is the input scaled exactly (and compressed,
+/// its pressure higher), and otherwise relaxed; R inside the central disk and R with
+/// --r-out are refused.
+#[test]
+fn relax_scale_to_compresses_affinely() {
+    let d = scratch("relax_scale_to");
+    let p = pack_phi(&d, &[]);
+    let a = io::read_config(&p).unwrap().config;
+    let r_new = a.r_out * (1.0 - 1e-3);
+    let scaled = d.join("scaled.cbor");
+    let r = format!("{r_new:?}");
+    ok(&[
+        "relax",
+        s(&p),
+        "-o",
+        s(&scaled),
+        "--scale-to",
+        &r,
+        "--f-tol",
+        "1e9",
+        "--quiet",
+    ]);
+    let b = io::read_config(&scaled).unwrap().config;
+    assert_eq!(b.r_out, r_new);
+    assert_eq!((b.r_in, &b.radius), (a.r_in, &a.radius));
+    for (x, y) in a.pos.iter().zip(&b.pos) {
+        assert_eq!(*y, *x * (r_new / a.r_out), "not the affine image");
+    }
+    // every overlap grows under the affine compression, so the pressure does
+    let (before, after) = (eval(&[s(&p)]), eval(&[s(&scaled)]));
+    assert!(
+        after["pressure"].as_f64().unwrap() > before["pressure"].as_f64().unwrap(),
+        "compressed by 0.1 %, the pressure must rise: {} -> {}",
+        before["pressure"],
+        after["pressure"]
+    );
+    let relaxed = d.join("relaxed.cbor");
+    ok(&[
+        "relax",
+        s(&p),
+        "-o",
+        s(&relaxed),
+        "--scale-to",
+        &r,
+        "--quiet",
+    ]);
+    assert!(eval(&[s(&relaxed)])["f_max"].as_f64().unwrap() < 1e-6);
+    let err = fails(&[
+        "relax",
+        s(&p),
+        "-o",
+        s(&relaxed),
+        "--scale-to",
+        "0.5",
+        "--quiet",
+    ]);
+    assert!(err.contains("outside the central disk"), "{err}");
+    let err = fails(&[
+        "relax",
+        s(&p),
+        "-o",
+        s(&relaxed),
+        "--scale-to",
+        &r,
+        "--r-out",
+        &r,
+    ]);
+    assert!(err.contains("cannot be used with"), "{err}");
+}
+
 /// Four disks piled onto each other around the central disk: far from relaxed.
 const OVERLAPPING: &str = "amorph test: overlapping disks; r_out = 4\n\n5 atoms\n2 atom types\n\
 -4 4 xlo xhi\n-4 4 ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n\

@@ -9,7 +9,8 @@
 //! radius that does not grow with the system, while a system-spanning one (the whole
 //! packing's pressure drops) follows the prepared energy's own profile, E_b inside r.
 
-use amorph_contact::DVec2;
+use amorph_contact::{Config, ContactError, ContactParams, DVec2, observe};
+use amorph_packing::{Dynamics, FireParams, PackingError, relax_dynamics};
 
 /// One annular bin r_lo ≤ |x_b| < r_hi.
 #[derive(Clone, Debug, PartialEq)]
@@ -163,6 +164,88 @@ impl LossProfile {
     }
 }
 
+/// The bulk modulus K = −A dP/dA of a packing, from two relaxed affine strains.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BulkModulus {
+    /// K from the relaxed states (the packing's own, non-affine response).
+    pub k: f64,
+    /// K from the same strains without relaxing (every disk moved with the wall): an upper
+    /// bound on `k`, since relaxing can only lower the pressure rise.
+    pub k_affine: f64,
+    /// The relative change of r_out of each strain.
+    pub strain: f64,
+    /// Pressures of the relaxed compressed and dilated states.
+    pub p: [f64; 2],
+    /// FIRE steps of the two relaxations.
+    pub steps: [u64; 2],
+}
+
+/// Why [`bulk_modulus`] failed.
+#[derive(Debug)]
+pub enum BulkError {
+    /// The strain is not in (0, 0.01).
+    BadStrain(f64),
+    /// Evaluating a state failed.
+    Contact(ContactError),
+    /// A relaxation failed (e.g. ran out of steps).
+    Relax(PackingError),
+}
+
+impl std::fmt::Display for BulkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BulkError::BadStrain(s) => write!(
+                f,
+                "strain {s}: give a small positive relative change of r_out, below 0.01 (1e-5 measures the linear response)"
+            ),
+            BulkError::Contact(e) => write!(f, "{e}"),
+            BulkError::Relax(e) => write!(f, "relaxing a strained copy: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for BulkError {}
+
+/// K = −A dP/dA of the relaxed packing `cfg`: the wall and every position scaled about the
+/// centre by 1 ∓ `strain` (compressed and dilated copies), each relaxed by FIRE (`fire`,
+/// whose `f_tol` should be well below the prepared packing's), and the centred difference
+/// K = (P₋ − P₊)/(ln A₊ − ln A₋). The packing's own pressure does not enter, so a
+/// tolerance residue of it cancels. A cycle whose final pressure is P_f at the prepared
+/// area has the pressure the prepared packing would have at A + δA with
+/// δA = A (P_b − P_f)/K: the area the cycle freed (docs/physics.md §9.1).
+pub fn bulk_modulus(
+    cfg: &Config,
+    contact: ContactParams,
+    strain: f64,
+    fire: &FireParams,
+) -> Result<BulkModulus, BulkError> {
+    if !(strain > 0.0 && strain < 0.01) {
+        return Err(BulkError::BadStrain(strain));
+    }
+    let mut p = [0.0; 2];
+    let mut p_aff = [0.0; 2];
+    let mut area = [0.0; 2];
+    let mut steps = [0; 2];
+    for (k, sign) in [-1.0, 1.0].into_iter().enumerate() {
+        let mut c = cfg.clone();
+        c.rescale_to(cfg.r_out * (1.0 + sign * strain));
+        p_aff[k] = observe(&c, contact).map_err(BulkError::Contact)?.0.pressure;
+        let (rep, _) = relax_dynamics(&mut c, contact, fire, &Dynamics::Fire, "bulk", &mut |_| {})
+            .map_err(BulkError::Relax)?;
+        steps[k] = rep.fire.as_ref().map_or(0, |f| f.steps);
+        p[k] = observe(&c, contact).map_err(BulkError::Contact)?.0.pressure;
+        area[k] = c.area();
+    }
+    let dln = area[1].ln() - area[0].ln();
+    Ok(BulkModulus {
+        k: (p[0] - p[1]) / dln,
+        k_affine: (p_aff[0] - p_aff[1]) / dln,
+        strain,
+        p,
+        steps,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -246,6 +329,39 @@ mod tests {
         // the stored energy's own fraction inside 5 is the area's (uniform per disk)
         let inside5 = x.iter().filter(|p| p.length() < 5.0).count() as f64 / x.len() as f64;
         assert!((p.inside_radius(|b| b.e_b, 5.0) - inside5).abs() < 0.01);
+    }
+
+    /// On a relaxed packing K is positive, below the affine bound, and the same from two
+    /// strains (the linear response); a strain out of range is refused.
+    #[test]
+    fn the_bulk_modulus_is_linear_and_below_the_affine_bound() {
+        let pk = amorph_packing::pack(
+            &amorph_packing::PackParams {
+                n: 300,
+                seed: 4,
+                target: amorph_packing::Target::Pressure {
+                    p: 10.0,
+                    rel_tol: 0.02,
+                },
+                ..Default::default()
+            },
+            &mut |_| {},
+        )
+        .unwrap();
+        let fire = FireParams {
+            f_tol: 1e-9,
+            ..FireParams::default()
+        };
+        let contact = amorph_packing::PackParams::default().contact;
+        let a = bulk_modulus(&pk.config, contact, 1e-5, &fire).unwrap();
+        let b = bulk_modulus(&pk.config, contact, 3e-5, &fire).unwrap();
+        assert!(a.k > 0.0 && a.k < a.k_affine, "{a:?}");
+        assert!((a.k - b.k).abs() < 0.03 * a.k, "{a:?} against {b:?}");
+        assert!(a.p[0] > a.p[1]);
+        assert!(matches!(
+            bulk_modulus(&pk.config, contact, 0.1, &fire),
+            Err(BulkError::BadStrain(_))
+        ));
     }
 
     #[test]

@@ -36,6 +36,11 @@ pub struct RelaxArgs {
     /// input it replaces the stored one (positions are not rescaled).
     #[arg(long, value_name = "R", allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub r_out: Option<f64>,
+    /// Move the wall to R before relaxing and scale every disk's position with it about
+    /// the centre (an affine compression or dilation; radii and r_in unchanged), e.g. to
+    /// measure the bulk modulus K = −A dP/dA from two relaxations.
+    #[arg(long, value_name = "R", conflicts_with = "r_out", allow_negative_numbers = true, value_parser = common::positive_f64)]
+    pub scale_to: Option<f64>,
     /// Effective radius at the outer wall [default: the file's, else flat].
     #[arg(long, value_enum)]
     pub wall_reff: Option<WallReffArg>,
@@ -57,6 +62,14 @@ pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
     let format = common::output_format(&args.output, args.to);
     common::check_output(&args.output)?;
     let mut cfg = loaded.config;
+    if let Some(r) = args.scale_to {
+        anyhow::ensure!(
+            r > cfg.r_in,
+            "--scale-to {r}: the wall must stay outside the central disk (r_in = {}); give a radius above it",
+            cfg.r_in
+        );
+        cfg.rescale_to(r);
+    }
     let (before, _) =
         observe(&cfg, contact).with_context(|| format!("evaluating {}", args.input.display()))?;
     let mut progress = ProgressSink::new(args.quiet);
