@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use amorph_contact::ForceField;
 use amorph_cycle::loss::{LossBin, LossProfile, loss_profile};
-use amorph_cycle::{CycleResults, REARRANGED_RADII, stage_tag};
+use amorph_cycle::{CycleResults, REARRANGED_RADII, rearranged_distance, stage_tag};
 use amorph_plot::{Panel, Series, plot_panels};
 use anyhow::Context;
 
@@ -165,11 +165,6 @@ fn run_dir(dir: &Path, bins: usize, strain: Option<f64>) -> anyhow::Result<Vec<C
     let n = prepared.n();
     let e_b = ForceField::new(&prepared, contact)?.disk_energies(&prepared.pos);
     let sum_b: f64 = e_b.iter().sum();
-    let r1 = prepared
-        .radius
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min);
     let label = label_of(dir);
     let k = match strain {
         Some(s) => {
@@ -188,12 +183,7 @@ fn run_dir(dir: &Path, bins: usize, strain: Option<f64>) -> anyhow::Result<Vec<C
         }
         None => None,
     };
-    let disk_area = prepared
-        .radius
-        .iter()
-        .map(|r| std::f64::consts::PI * r * r)
-        .sum::<f64>()
-        / n as f64;
+    let disk_area = prepared.disk_area() / n as f64;
     let mut out = Vec::new();
     for row in &res.rows {
         let tag = stage_tag(row.inflation);
@@ -227,7 +217,7 @@ fn run_dir(dir: &Path, bins: usize, strain: Option<f64>) -> anyhow::Result<Vec<C
             &e_b,
             &e_f,
             diss,
-            REARRANGED_RADII * r1,
+            rearranged_distance(&prepared),
             (prepared.r_in, prepared.r_out),
             bins,
         );

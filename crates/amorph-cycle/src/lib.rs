@@ -58,6 +58,6 @@ pub use amorph_packing::{
 pub use fields::{Fields, polar_profile, rattler_mask};
 pub use run::{
     CycleError, CycleEvent, CycleParams, CycleRecord, CycleResults, MAX_CYCLES, REARRANGED_RADII,
-    branch_preparation, is_run_directory, pack_with_partial, rearranged_fraction, run_cycle,
-    stage_tag, validate,
+    branch_preparation, is_run_directory, pack_with_partial, rearranged_distance,
+    rearranged_fraction, run_cycle, stage_tag, validate,
 };

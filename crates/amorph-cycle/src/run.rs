@@ -189,10 +189,16 @@ pub struct CycleRecord {
 /// A disk has rearranged over a cycle when it moved by more than this many small radii.
 pub const REARRANGED_RADII: f64 = 0.1;
 
-/// Fraction of the disks that moved by more than [`REARRANGED_RADII`] R1 between `a` and
-/// `b` (same disks, same order); R1 is the smaller disk radius.
+/// The displacement beyond which a disk of `cfg` has rearranged: [`REARRANGED_RADII`] R1,
+/// R1 the smaller disk radius.
+pub fn rearranged_distance(cfg: &Config) -> f64 {
+    REARRANGED_RADII * cfg.radius.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// Fraction of the disks that moved by more than [`rearranged_distance`] between `a` and
+/// `b` (same disks, same order).
 pub fn rearranged_fraction(a: &Config, b: &Config) -> f64 {
-    let r1 = a.radius.iter().copied().fold(f64::INFINITY, f64::min);
+    let limit = rearranged_distance(a);
     let n = a.pos.len();
     if n == 0 {
         return 0.0;
@@ -201,7 +207,7 @@ pub fn rearranged_fraction(a: &Config, b: &Config) -> f64 {
         .pos
         .iter()
         .zip(&b.pos)
-        .filter(|(p, q)| (**p - **q).length() > REARRANGED_RADII * r1)
+        .filter(|(p, q)| (**p - **q).length() > limit)
         .count();
     moved as f64 / n as f64
 }
