@@ -8,6 +8,9 @@
 //! apart: a loss set by the local perturbation at the central disk is all inside a
 //! radius that does not grow with the system, while a system-spanning one (the whole
 //! packing's pressure drops) follows the prepared energy's own profile, E_b inside r.
+//!
+//! [`bulk_modulus`] measures K = −A dP/dA, which turns a uniform decompression into the
+//! area the cycle freed, δA = A (P_b − P_f)/K.
 
 use amorph_contact::{Config, ContactError, ContactParams, DVec2, observe};
 use amorph_packing::{Dynamics, FireParams, PackingError, relax_dynamics};
