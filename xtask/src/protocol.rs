@@ -23,7 +23,8 @@ use std::path::{Path, PathBuf};
 use amorph_cycle::{CycleParams, CycleResults, run_cycle};
 use amorph_fire::{AdaptiveDtMax, FireParams};
 use amorph_packing::{
-    Anneal, DemParams, DemRelax, Dynamics, Handoff, PackParams, PressureSearch, Route, Target,
+    Anneal, DemParams, DemRelax, Dynamics, ForceMeasure, Handoff, PackParams, PressureSearch, Route,
+    Target,
 };
 use anyhow::Context;
 
@@ -52,7 +53,7 @@ pub struct ProtocolArgs {
     pressure: f64,
     /// Run only these groups (names as in the table); default: all but fire-qs100 and the
     /// checks of another group (visc-1-late, visc-1-dt2.5e-4, research-dt5e-4,
-    /// research-dt1e-5).
+    /// research-dt1e-5, research-total).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<String>>,
     /// Only tabulate the runs that have finished (run nothing), e.g. while several
@@ -278,6 +279,28 @@ fn groups() -> Vec<Group> {
         substeps: 1,
         adaptive_fire: false,
     });
+    // the paper's stopping rule: the "resultant force" on each disk (LAMMPS's fmax: the
+    // dampers' forces included) below f_tol, checked every step, no FIRE. In overdamped
+    // creep the viscous force balances the elastic one, so this can stop a packing that
+    // still moves; does that change ΔE and ΔP?
+    g.push(Group {
+        name: "research-total",
+        what: "research damping at dt = 5e-4 (γ_n = 500 + γ_v = 0.9), stopped when the total force (dampers included) on every disk is below f_tol, no FIRE"
+            .into(),
+        dynamics: Dynamics::Dem(DemRelax {
+            params: DemParams {
+                dt: 5e-4,
+                gamma_n: 500.0,
+                gamma_viscous: 0.9,
+                limit_damping: false,
+            },
+            stop_on: ForceMeasure::Total,
+            handoff: None,
+            ..DemRelax::default()
+        }),
+        substeps: 1,
+        adaptive_fire: false,
+    });
     // the research line's own time step, 10× fewer than the research group's: 10× the steps
     g.push(Group {
         name: "research-dt1e-5",
@@ -297,6 +320,7 @@ fn partner(name: &str) -> Option<&'static str> {
         "fire-qs10" | "fire-qs100" | "fire-adapt" => Some("fire"),
         "visc-1-late" | "visc-1-dt2.5e-4" => Some("visc-1"),
         "research-dt5e-4" | "research-dt1e-5" => Some("research"),
+        "research-total" => Some("research-dt5e-4"),
         _ => None,
     }
 }
@@ -518,6 +542,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                         | "visc-1-dt2.5e-4"
                         | "research-dt5e-4"
                         | "research-dt1e-5"
+                        | "research-total"
                 )
             })
             .collect(),
