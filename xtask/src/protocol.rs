@@ -53,7 +53,7 @@ pub struct ProtocolArgs {
     pressure: f64,
     /// Run only these groups (names as in the table); default: all but fire-qs100 and the
     /// checks of another group (visc-1-late, visc-1-dt2.5e-4, research-dt5e-4,
-    /// research-dt1e-5, research-total).
+    /// research-dt1e-5, research-total, research-qs10).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<String>>,
     /// Only tabulate the runs that have finished (run nothing), e.g. while several
@@ -301,6 +301,17 @@ fn groups() -> Vec<Group> {
         substeps: 1,
         adaptive_fire: false,
     });
+    // the inflation in 10 equal sub-steps, each relaxed to rest by the same damped
+    // dynamics: no single shock, the quasi-static limit of a ramped radius (LAMMPS's
+    // `fix adapt`); does the wave an instantaneous inflation sends out decide ΔE?
+    g.push(Group {
+        name: "research-qs10",
+        what: "research damping at dt = 5e-4 (γ_n = 500 + γ_v = 0.9), the radius changed in 10 sub-steps, each relaxed to rest, then FIRE"
+            .into(),
+        dynamics: dem(5e-4, 500.0, 0.9, quiet),
+        substeps: 10,
+        adaptive_fire: false,
+    });
     // the research line's own time step, 10× fewer than the research group's: 10× the steps
     g.push(Group {
         name: "research-dt1e-5",
@@ -320,7 +331,7 @@ fn partner(name: &str) -> Option<&'static str> {
         "fire-qs10" | "fire-qs100" | "fire-adapt" => Some("fire"),
         "visc-1-late" | "visc-1-dt2.5e-4" => Some("visc-1"),
         "research-dt5e-4" | "research-dt1e-5" => Some("research"),
-        "research-total" => Some("research-dt5e-4"),
+        "research-total" | "research-qs10" => Some("research-dt5e-4"),
         _ => None,
     }
 }
@@ -543,6 +554,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                         | "research-dt5e-4"
                         | "research-dt1e-5"
                         | "research-total"
+                        | "research-qs10"
                 )
             })
             .collect(),
