@@ -23,8 +23,8 @@ use std::path::{Path, PathBuf};
 use amorph_cycle::{CycleParams, CycleResults, run_cycle};
 use amorph_fire::{AdaptiveDtMax, FireParams};
 use amorph_packing::{
-    Anneal, DemParams, DemRelax, Dynamics, ForceMeasure, Handoff, PackParams, PressureSearch, Route,
-    Target,
+    Anneal, DemParams, DemRelax, Dynamics, ForceMeasure, Handoff, PackParams, PressureSearch,
+    Route, Target,
 };
 use anyhow::Context;
 
