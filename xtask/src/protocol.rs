@@ -336,6 +336,13 @@ fn partner(name: &str) -> Option<&'static str> {
     }
 }
 
+/// Whether a study without `--groups` runs this group: the check groups (those with a
+/// [`partner`]) run only when named, except fire-qs10, the quasi-static limit the study
+/// reports by default.
+fn runs_by_default(name: &str) -> bool {
+    name == "fire-qs10" || partner(name).is_none()
+}
+
 /// For each chosen check group whose partner ([`partner`]) is chosen too, and each ε:
 /// the runs of both on the same seeds (the same prepared packing), the mean ± standard
 /// error of the difference of ΔE % and of ΔP % (group minus partner), on how many seeds
@@ -542,22 +549,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 .filter(|g| names.iter().any(|n| n == g.name))
                 .collect()
         }
-        None => all
-            .iter()
-            .filter(|g| {
-                !matches!(
-                    g.name,
-                    "fire-qs100"
-                        | "fire-adapt"
-                        | "visc-1-late"
-                        | "visc-1-dt2.5e-4"
-                        | "research-dt5e-4"
-                        | "research-dt1e-5"
-                        | "research-total"
-                        | "research-qs10"
-                )
-            })
-            .collect(),
+        None => all.iter().filter(|g| runs_by_default(g.name)).collect(),
     };
     let out = crate::root().join("target/paper");
     if !args.from_runs.is_empty() {
@@ -1403,6 +1395,30 @@ mod tests {
         let bad = text.replacen("0.1631521931646821", "x", 1);
         let e = format!("{:#}", parse_runs(&bad).unwrap_err());
         assert!(e.contains("line 2, field 4"), "{e}");
+    }
+
+    #[test]
+    fn the_default_groups_leave_out_the_checks() {
+        let default: Vec<&str> = groups()
+            .iter()
+            .map(|g| g.name)
+            .filter(|n| runs_by_default(n))
+            .collect();
+        for check in [
+            "fire-qs100",
+            "fire-adapt",
+            "visc-1-late",
+            "visc-1-dt2.5e-4",
+            "research-dt5e-4",
+            "research-dt1e-5",
+            "research-total",
+            "research-qs10",
+        ] {
+            assert!(!default.contains(&check), "{check} runs by default");
+        }
+        for main in ["fire", "fire-qs10", "visc-1", "dem-gn5000", "research"] {
+            assert!(default.contains(&main), "{main} does not run by default");
+        }
     }
 
     #[test]
