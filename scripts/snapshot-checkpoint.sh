@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Copy a running study's latest partial checkpoint into data/checkpoints/, compressed and
+# Copy a study's checkpoint (finished, or the latest partial snapshot of a running one) into
 # verified, so that the next session (on a fresh machine) continues the run from it.
 #
 #   scripts/snapshot-checkpoint.sh CHECKPOINT NAME
