@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Copy a study's checkpoint (finished, or the latest partial snapshot of a running one) into
-# verified, so that the next session (on a fresh machine) continues the run from it.
+# data/checkpoints/, compressed and verified, so that the next session (on a fresh machine)
+# continues the run from it.
 #
 #   scripts/snapshot-checkpoint.sh CHECKPOINT NAME
 #
@@ -17,7 +18,7 @@
 set -euo pipefail
 
 if [ $# -ne 2 ]; then
-    sed -n '2,16p' "$0" >&2
+    sed -n '2,17p' "$0" >&2
     exit 2
 fi
 src="$1"
