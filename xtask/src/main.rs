@@ -73,8 +73,21 @@ pub fn root() -> PathBuf {
         .to_path_buf()
 }
 
-fn main() -> anyhow::Result<()> {
-    match Cli::parse().task {
+/// Errors are printed as their chain of causes (`error: … : …`), like `amorph`'s, and
+/// the exit code is 1; returning them from `main` would print a backtrace as well
+/// wherever `RUST_BACKTRACE` is set.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse().task) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(task: Task) -> anyhow::Result<()> {
+    match task {
         Task::Bench(a) => bench::run(&a),
         Task::Minimisers(a) => minimisers::run(&a),
         Task::Cycle(a) => paper_cycle::cycle(&a),

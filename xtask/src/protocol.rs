@@ -517,6 +517,48 @@ fn check_seed_range(seed_from: u64, seeds: u64) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The parameters of group `g`'s run of `seed`: the study's preparation and inflations,
+/// the group's dynamics and sub-steps.
+fn run_params(args: &ProtocolArgs, n: usize, seed: u64, g: &Group) -> CycleParams {
+    let mut pack = PackParams {
+        n,
+        seed,
+        target: Target::Pressure {
+            p: args.pressure,
+            rel_tol: 0.01,
+        },
+        // the study's recorded results (docs/results.md) and its shared prepared
+        // checkpoints were made by the bracket: keep it, so they resume and reproduce
+        pressure_search: PressureSearch::Bracket,
+        ..PackParams::default()
+    };
+    args.apply_prep(&mut pack);
+    CycleParams {
+        fire: g.adaptive_fire.then(|| FireParams {
+            adaptive_dt_max: Some(AdaptiveDtMax::with_fraction(
+                amorph_contact::CURVATURE_BOUND_DT_FRACTION,
+            )),
+            ..pack.fire.clone()
+        }),
+        pack,
+        inflations: args.inflations.clone(),
+        substeps: g.substeps,
+        dynamics: g.dynamics,
+        ..CycleParams::default()
+    }
+}
+
+/// Check every chosen group's parameters before any run: a bad value (`--n 0`, a negative
+/// pressure, an inflation outside (0, 1)) would otherwise fail each run in turn, each
+/// recorded as a failed run of the study, and the study would end as if it had run.
+fn check_params(args: &ProtocolArgs, n: usize, groups: &[&Group]) -> anyhow::Result<()> {
+    for g in groups {
+        amorph_cycle::validate(&run_params(args, n, args.seed_from, g))
+            .map_err(|e| anyhow::anyhow!("{e} (group {}); nothing was run", g.name))?;
+    }
+    Ok(())
+}
+
 /// Run the study.
 pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let n = args.n.unwrap_or(if args.full { 80_000 } else { 10_000 });
@@ -551,6 +593,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         }
         None => all.iter().filter(|g| runs_by_default(g.name)).collect(),
     };
+    check_params(args, n, &chosen)?;
     let out = crate::root().join("target/paper");
     if !args.from_runs.is_empty() {
         let mut files = Vec::new();
@@ -585,37 +628,12 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     for seed in seeds {
         // a seed outside the range is only tabulated, as with --report
         let report = args.report || !(args.seed_from..=args.seeds).contains(&seed);
-        let mut pack = PackParams {
-            n,
-            seed,
-            target: Target::Pressure {
-                p: args.pressure,
-                rel_tol: 0.01,
-            },
-            // the study's recorded results (docs/results.md) and its shared prepared
-            // checkpoints were made by the bracket: keep it, so they resume and reproduce
-            pressure_search: PressureSearch::Bracket,
-            ..PackParams::default()
-        };
-        args.apply_prep(&mut pack);
         let shared = base.join(format!("prepared-seed-{seed}"));
         // the error of this seed's preparation, if it failed: the groups share it, so the
         // others fail with it instead of preparing again
         let mut prep_failed: Option<String> = None;
         for g in &chosen {
-            let mut params = CycleParams {
-                pack: pack.clone(),
-                inflations: args.inflations.clone(),
-                substeps: g.substeps,
-                dynamics: g.dynamics,
-                fire: g.adaptive_fire.then(|| FireParams {
-                    adaptive_dt_max: Some(AdaptiveDtMax::with_fraction(
-                        amorph_contact::CURVATURE_BOUND_DT_FRACTION,
-                    )),
-                    ..pack.fire.clone()
-                }),
-                ..CycleParams::default()
-            };
+            let mut params = run_params(args, n, seed, g);
             let dir = base.join(g.name).join(format!("seed-{seed}"));
             let failed_file = dir.join(FAILED_FILE);
             if let Some(why) = &prep_failed {
@@ -1315,6 +1333,36 @@ mod tests {
             e.contains("a.csv") && e.contains("d.csv") && e.contains("seed 2"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn bad_study_parameters_are_refused_before_any_run() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            p: ProtocolArgs,
+        }
+        // `--n 0` used to fail every run in turn, record each as a failed run and end
+        // with exit code 0; now the study refuses it once, naming the value and the group
+        for (a, want) in [
+            (&["--n", "0", "--seeds", "1"][..], "n must be at least 1"),
+            (
+                &["--n", "50", "--seeds", "1", "--inflations", "1.5"][..],
+                "inflation 1.5",
+            ),
+        ] {
+            let p = Cli::try_parse_from([&["protocol"][..], a].concat())
+                .unwrap()
+                .p;
+            let e = check_params(&p, p.n.unwrap(), &groups().iter().collect::<Vec<_>>())
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want) && e.contains("nothing was run"), "{e}");
+        }
+        // the study's defaults pass
+        let p = Cli::try_parse_from(["protocol", "--n", "50"]).unwrap().p;
+        assert!(check_params(&p, 50, &groups().iter().collect::<Vec<_>>()).is_ok());
     }
 
     #[test]
