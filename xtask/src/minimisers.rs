@@ -367,7 +367,39 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 /// Run the comparison and write the summary.
+/// The starts `start` knows.
+const STARTS: [&str; 3] = ["random", "inflate-5", "inflate-25"];
+
+/// Check the comparison's arguments before anything is written: `--seeds 0` printed a
+/// table of NaN and replaced the last comparison's summary.md with it.
+fn check_args(args: &MinimisersArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.n >= 1, "--n {} must be at least 1", args.n);
+    anyhow::ensure!(
+        args.seeds >= 1,
+        "--seeds {} must be at least 1 (seeds 1..=S are compared)",
+        args.seeds
+    );
+    anyhow::ensure!(
+        args.f_tol > 0.0 && args.f_tol.is_finite(),
+        "--f-tol {} must be a positive finite force, e.g. 1e-6",
+        args.f_tol
+    );
+    anyhow::ensure!(
+        args.max_evaluations >= 1,
+        "--max-evaluations must be at least 1"
+    );
+    for s in &args.starts {
+        anyhow::ensure!(
+            STARTS.contains(&s.as_str()),
+            "unknown start {s:?}: use {}",
+            STARTS.join(", ")
+        );
+    }
+    Ok(())
+}
+
 pub fn run(args: &MinimisersArgs) -> anyhow::Result<()> {
+    check_args(args)?;
     let root = crate::root();
     let out: PathBuf = args
         .out
@@ -411,12 +443,15 @@ pub fn run(args: &MinimisersArgs) -> anyhow::Result<()> {
                     seconds,
                     note,
                 });
-                std::fs::write(out.join("runs.json"), serde_json::to_string_pretty(&runs)?)?;
+                amorph_io::write_atomic(
+                    &out.join("runs.json"),
+                    serde_json::to_string_pretty(&runs)?.as_bytes(),
+                )?;
             }
         }
     }
     let md = summary(args, &runs);
-    std::fs::write(out.join("summary.md"), &md)?;
+    amorph_io::write_atomic(&out.join("summary.md"), md.as_bytes())?;
     println!("{md}");
     eprintln!("minimisers: wrote {}", out.join("summary.md").display());
     Ok(())
@@ -481,4 +516,49 @@ fn summary(args: &MinimisersArgs, runs: &[Run]) -> String {
         }
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        m: MinimisersArgs,
+    }
+
+    fn parse(a: &[&str]) -> MinimisersArgs {
+        Cli::try_parse_from([&["minimisers"][..], a].concat())
+            .unwrap()
+            .m
+    }
+
+    #[test]
+    fn bad_arguments_are_refused_by_name_before_anything_is_written() {
+        for (a, want) in [
+            (&["--seeds", "0"][..], "--seeds 0"),
+            (&["--n", "0"][..], "--n 0"),
+            (&["--f-tol", "0"][..], "--f-tol 0"),
+            (&["--f-tol", "NaN"][..], "--f-tol NaN"),
+            (&["--max-evaluations", "0"][..], "--max-evaluations"),
+            (
+                &["--starts", "random,jammed"][..],
+                "unknown start \"jammed\"",
+            ),
+        ] {
+            let dir = std::env::temp_dir().join(format!(
+                "amorph-minimisers-bad-{}-{}",
+                std::process::id(),
+                a.join("_")
+            ));
+            let mut m = parse(a);
+            m.out = Some(dir.clone());
+            let e = run(&m).unwrap_err().to_string();
+            assert!(e.contains(want), "{a:?}: {e}");
+            assert!(!dir.exists(), "{a:?} created {}", dir.display());
+        }
+        assert!(check_args(&parse(&[])).is_ok());
+    }
 }
