@@ -45,7 +45,8 @@ pub struct ProtocolArgs {
     /// run has finished (or failed) on disk.
     #[arg(long, default_value_t = 1)]
     seed_from: u64,
-    /// Inflations ε.
+    /// Inflations ε: runs lacking one are extended by it, and the tables show these. The
+    /// runs CSV keeps every inflation the runs have, asked for or not.
     #[arg(long, value_delimiter = ',', default_value = "0.05,0.25")]
     inflations: Vec<f64>,
     /// Target pressure of the preparation.
@@ -752,48 +753,10 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                 }
                 res
             };
-            // wall time of each inflation's cycle: its two relaxation stages (timing.json
-            // keeps every stage's time over resumes and extensions)
-            let timing = std::fs::read(dir.join("timing.json"))
-                .ok()
-                .and_then(|b| {
-                    serde_json::from_slice::<std::collections::BTreeMap<String, f64>>(&b).ok()
-                })
-                .unwrap_or_default();
-            let cycle_secs = |eps: f64| {
-                let tag = amorph_cycle::stage_tag(eps);
-                ["inflated", "final"]
-                    .iter()
-                    .map(|leg| timing.get(&format!("{tag}-{leg}")).copied())
-                    .sum::<Option<f64>>()
-                    .unwrap_or(f64::NAN)
-            };
-            for r in res
-                .rows
-                .iter()
-                .filter(|r| args.inflations.contains(&r.inflation))
-            {
-                let rr = RunRow {
-                    group: g.name.to_string(),
-                    seed,
-                    eps: r.inflation,
-                    delta_e_percent: r.delta_e_percent,
-                    delta_p_percent: 100.0 * (r.p_b - r.p_f) / r.p_b,
-                    e_b: r.e_b,
-                    e_1: r.e_1,
-                    p_f: r.p_f,
-                    kappa_e: r.kappa_e,
-                    kappa_o: r.kappa_o,
-                    chi2_dof: r.chi2_dof,
-                    ratio: r.ratio,
-                    rearranged: fraction_rearranged(&dir, r.inflation)
-                        .with_context(|| format!("{} seed {seed}", g.name))?,
-                    dem_steps: r.dem_steps.iter().sum(),
-                    fire_steps: r.fire_steps.iter().sum(),
-                    dissipated: r.dissipated_normal.iter().sum::<f64>()
-                        + r.dissipated_viscous.iter().sum::<f64>(),
-                    seconds: cycle_secs(r.inflation),
-                };
+            // every inflation the run has, asked for or not: the runs CSV keeps them all
+            // (a later `--inflations 0.05` would otherwise rewrite it with ε = 5 % only);
+            // the tables show those asked for
+            for rr in run_rows(g.name, seed, &dir, &res)? {
                 if !report {
                     eprintln!(
                         "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, cycle {:.0} s",
@@ -822,6 +785,52 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         std::fs::read_to_string(out.join(format!("{stem}.md")))?
     );
     Ok(())
+}
+
+/// The study's rows of one finished run (group `group`, seed `seed`, run directory `dir`):
+/// one per inflation of `res`, with the rearranged fraction read from the run's
+/// configurations and the cycle's wall time from its timing.json.
+fn run_rows(group: &str, seed: u64, dir: &Path, res: &CycleResults) -> anyhow::Result<Vec<RunRow>> {
+    // wall time of each inflation's cycle: its two relaxation stages (timing.json
+    // keeps every stage's time over resumes and extensions)
+    let timing = std::fs::read(dir.join("timing.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<std::collections::BTreeMap<String, f64>>(&b).ok())
+        .unwrap_or_default();
+    let cycle_secs = |eps: f64| {
+        let tag = amorph_cycle::stage_tag(eps);
+        ["inflated", "final"]
+            .iter()
+            .map(|leg| timing.get(&format!("{tag}-{leg}")).copied())
+            .sum::<Option<f64>>()
+            .unwrap_or(f64::NAN)
+    };
+    res.rows
+        .iter()
+        .map(|r| {
+            Ok(RunRow {
+                group: group.to_string(),
+                seed,
+                eps: r.inflation,
+                delta_e_percent: r.delta_e_percent,
+                delta_p_percent: 100.0 * (r.p_b - r.p_f) / r.p_b,
+                e_b: r.e_b,
+                e_1: r.e_1,
+                p_f: r.p_f,
+                kappa_e: r.kappa_e,
+                kappa_o: r.kappa_o,
+                chi2_dof: r.chi2_dof,
+                ratio: r.ratio,
+                rearranged: fraction_rearranged(dir, r.inflation)
+                    .with_context(|| format!("{group} seed {seed}"))?,
+                dem_steps: r.dem_steps.iter().sum(),
+                fire_steps: r.fire_steps.iter().sum(),
+                dissipated: r.dissipated_normal.iter().sum::<f64>()
+                    + r.dissipated_viscous.iter().sum::<f64>(),
+                seconds: cycle_secs(r.inflation),
+            })
+        })
+        .collect()
 }
 
 /// The seeds a study invocation visits, in order: those of `run` (to run), and every other
@@ -1583,6 +1592,12 @@ mod tests {
             "results.json differs"
         );
         assert_eq!(one.rows[1].delta_e_percent, by.rows[1].delta_e_percent);
+        // the study's rows of a run are every inflation it has, whatever a later
+        // invocation asks for, so that its runs CSV never loses one
+        let rows = run_rows("fire", 3, &tmp.join("by"), &by).unwrap();
+        assert_eq!(rows.iter().map(|r| r.eps).collect::<Vec<_>>(), [0.05, 0.2]);
+        assert_eq!(rows[1].delta_e_percent, by.rows[1].delta_e_percent);
+        assert!(rows.iter().all(|r| (0.0..=1.0).contains(&r.rearranged)));
         std::fs::remove_dir_all(&tmp).unwrap();
     }
 }
