@@ -553,3 +553,67 @@ fn damaged_swapped_and_foreign_checkpoints_are_refused_and_results_kept() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read(d.join("results.json")).unwrap(), results);
 }
+
+/// The writers (`pack`, `relax`, `md`) take the format from `--to`, a known extension, or,
+/// for a name without one, CBOR; an extension amorph does not write (`-o relaxed.txt`) is
+/// refused before any work instead of getting binary CBOR under a text file's name.
+#[test]
+fn an_output_extension_amorph_does_not_write_is_refused() {
+    let d = scratch("out-ext");
+    let p = d.join("p.cbor");
+    ok(&[
+        "pack",
+        "--n",
+        "60",
+        "--phi",
+        "0.8",
+        "--seed",
+        "1",
+        "-o",
+        s(&p),
+        "-q",
+    ]);
+    let txt = d.join("out.txt");
+    for a in [
+        vec![
+            "pack",
+            "--n",
+            "60",
+            "--phi",
+            "0.8",
+            "--seed",
+            "1",
+            "-o",
+            s(&txt),
+        ],
+        vec!["relax", s(&p), "-o", s(&txt)],
+        vec![
+            "md",
+            s(&p),
+            "-o",
+            s(&txt),
+            "--steps",
+            "5",
+            "--dt",
+            "1e-3",
+            "--gamma-n",
+            "50",
+        ],
+    ] {
+        let err = fails(&a);
+        assert!(
+            err.contains("out.txt") && err.contains("--to") && err.contains(".data"),
+            "{a:?}: {err}"
+        );
+        assert!(!txt.exists(), "{a:?} wrote {}", txt.display());
+    }
+    // --to overrides the extension; no extension is CBOR, and both read back
+    ok(&["relax", s(&p), "-o", s(&txt), "--to", "lammps", "-q"]);
+    assert!(std::fs::read_to_string(&txt).unwrap().contains("atoms"));
+    let bare = d.join("relaxed");
+    ok(&["relax", s(&p), "-o", s(&bare), "-q"]);
+    assert_eq!(
+        amorph_io::read_any(&bare, None).unwrap().config,
+        amorph_io::read_any(&p, None).unwrap().config
+    );
+}

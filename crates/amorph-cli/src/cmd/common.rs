@@ -161,11 +161,22 @@ pub fn fire_params(f_tol: f64, max_steps: Option<u64>, adaptive: &AdaptiveDtArg)
     f
 }
 
-/// Output format: `--to` if given, else from the extension, else CBOR.
-pub fn output_format(path: &Path, to: Option<FormatArg>) -> Format {
-    to.map(Format::from)
-        .or_else(|| Format::from_extension(path))
-        .unwrap_or(Format::Cbor)
+/// Output format: `--to` if given, else from the extension (.cbor, .data, .lmp, .xyz), else,
+/// for a name without an extension, CBOR. An extension amorph does not write is refused:
+/// `-o relaxed.txt` would otherwise get binary CBOR under a text file's name.
+pub fn output_format(path: &Path, to: Option<FormatArg>) -> anyhow::Result<Format> {
+    if let Some(f) = to {
+        return Ok(Format::from(f));
+    }
+    if path.extension().is_none() {
+        return Ok(Format::Cbor);
+    }
+    Format::from_extension(path).ok_or_else(|| {
+        anyhow::anyhow!(
+            "cannot tell the output format of {}: use the extension .cbor, .data, .lmp or .xyz, or --to lammps|cbor|xyz (nothing was computed)",
+            path.display()
+        )
+    })
 }
 
 /// Name of a format for messages and JSON.

@@ -18,8 +18,9 @@ pub struct MdArgs {
     /// CBOR `velocities` field or a LAMMPS `Velocities` section) are the start; else rest.
     #[arg(value_name = "IN")]
     pub input: PathBuf,
-    /// Output: CBOR with velocities, or a LAMMPS data file with a `Velocities` section
-    /// (`.data`/`.lmp`), or extended XYZ (`.xyz`, for OVITO). Written atomically.
+    /// Output: CBOR with velocities (`.cbor` or no extension), or a LAMMPS data file with a
+    /// `Velocities` section (`.data`/`.lmp`), or extended XYZ (`.xyz`, for OVITO); another
+    /// extension is refused unless --to is given. Written atomically.
     #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
     /// Output format, overriding the extension.
@@ -50,7 +51,7 @@ pub fn run(args: &MdArgs) -> anyhow::Result<()> {
     let params = args.dem.apply(DemParams::default())?;
     let loaded = common::load(&args.input, args.r_out)?;
     let contact = common::contact_params(loaded.meta.as_ref(), args.wall_reff);
-    let format = common::output_format(&args.output, args.to);
+    let format = common::output_format(&args.output, args.to)?;
     common::check_output(&args.output)?;
     let mut cfg = loaded.config;
     if let Some(r) = args.r_in {

@@ -36,7 +36,9 @@ pub struct PackArgs {
     /// Seed of the random placement.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub seed: u64,
-    /// Output file (CBOR; `.data`/`.lmp` writes a LAMMPS data file). Written atomically.
+    /// Output file: `.cbor` (or no extension) CBOR, `.data`/`.lmp` a LAMMPS data file,
+    /// `.xyz` extended XYZ; another extension is refused unless --to is given. Written
+    /// atomically.
     #[arg(short, long, value_name = "FILE")]
     pub output: PathBuf,
     /// Output format, overriding the extension.
@@ -116,7 +118,7 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         ..PackParams::default()
     };
     args.prep.apply(&mut params);
-    let format = common::output_format(&args.output, args.to);
+    let format = common::output_format(&args.output, args.to)?;
     // everything is checked before the work: the parameters, the memory, the output
     params.validate().map_err(|e| {
         anyhow::anyhow!(

@@ -16,8 +16,9 @@ pub struct RelaxArgs {
     /// Input configuration (amorph CBOR or LAMMPS data file, detected by content).
     #[arg(value_name = "IN")]
     pub input: PathBuf,
-    /// Output file (CBOR; `.data`/`.lmp` writes a LAMMPS data file). Written atomically;
-    /// may be the input file.
+    /// Output file: `.cbor` (or no extension) CBOR, `.data`/`.lmp` a LAMMPS data file,
+    /// `.xyz` extended XYZ; another extension is refused unless --to is given. Written
+    /// atomically; may be the input file.
     #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
     /// Output format, overriding the extension.
@@ -59,7 +60,7 @@ pub fn run(args: &RelaxArgs) -> anyhow::Result<()> {
     let loaded = common::load(&args.input, args.r_out)?;
     let contact = common::contact_params(loaded.meta.as_ref(), args.wall_reff);
     let fire = common::fire_params(args.f_tol, args.max_steps, &args.adaptive);
-    let format = common::output_format(&args.output, args.to);
+    let format = common::output_format(&args.output, args.to)?;
     common::check_output(&args.output)?;
     let mut cfg = loaded.config;
     if let Some(r) = args.scale_to {
