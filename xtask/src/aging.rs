@@ -110,6 +110,11 @@ fn line_fit(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64, f64)> {
 pub fn run(args: &AgingArgs) -> anyhow::Result<()> {
     let n = args.n.unwrap_or(if args.full { 10_000 } else { 3000 });
     anyhow::ensure!(args.cycles >= 2, "--cycles must be at least 2");
+    anyhow::ensure!(
+        args.seeds >= 1,
+        "--seeds {} selects no seed: seeds 1..=S are run (e.g. --seeds 4)",
+        args.seeds
+    );
     let name = format!("aging-n{n}-p{}-eps{}", args.pressure, args.inflation);
     let base = crate::root().join("target/aging").join(&name);
     let out = crate::root().join("target/paper");
@@ -466,5 +471,26 @@ mod tests {
         assert!((a1 + 0.7).abs() < 1e-12 && (a0.exp() - 3.0).abs() < 1e-12);
         assert!(se < 1e-10 && rms < 1e-12);
         assert!(line_fit(&x[..2], &y[..2]).is_none());
+    }
+}
+
+#[cfg(test)]
+mod args_tests {
+    use clap::Parser;
+
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        a: super::AgingArgs,
+    }
+
+    #[test]
+    fn no_seed_is_refused_by_name() {
+        // `--seeds 0` said "no finished seed to tabulate", as if runs had failed
+        let a = Cli::try_parse_from(["aging", "--seeds", "0", "--n", "50"])
+            .unwrap()
+            .a;
+        let e = super::run(&a).unwrap_err().to_string();
+        assert!(e.contains("--seeds 0 selects no seed"), "{e}");
     }
 }

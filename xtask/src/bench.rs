@@ -225,7 +225,26 @@ fn dem_table(args: &BenchArgs, contact: ContactParams, kernel: Kernel) -> anyhow
 }
 
 /// Run the benchmarks and print the figures.
+/// The benchmark's sizes and step count, checked before any measurement: `--n 0` used to
+/// print the table's header, then fail inside the packing with an annulus message.
+fn check_args(args: &BenchArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
+    for &n in args.n.iter().chain([&args.relax_n]) {
+        anyhow::ensure!(
+            n >= 1,
+            "--n and --relax-n must be at least 1 disk, got {n} (e.g. --n 10000,80000)"
+        );
+    }
+    anyhow::ensure!(
+        args.skin > 0.0 && args.skin.is_finite(),
+        "--skin {} must be a positive length, e.g. 0.3",
+        args.skin
+    );
+    Ok(())
+}
+
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    check_args(args)?;
     let contact = ContactParams {
         skin: args.skin,
         ..ContactParams::default()
@@ -430,4 +449,30 @@ fn vs_lammps(n: usize, contact: ContactParams) -> anyhow::Result<()> {
         (theirs - modify) / ours
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        b: super::BenchArgs,
+    }
+
+    #[test]
+    fn sizes_steps_and_skin_are_checked_before_any_measurement() {
+        let parse = |a: &[&str]| Cli::try_parse_from([&["bench"][..], a].concat()).unwrap().b;
+        for (a, want) in [
+            (&["--n", "10000,0"][..], "got 0"),
+            (&["--relax-n", "0"][..], "got 0"),
+            (&["--steps", "0"][..], "--steps"),
+            (&["--skin", "0"][..], "--skin 0"),
+        ] {
+            let e = super::run(&parse(a)).unwrap_err().to_string();
+            assert!(e.contains(want), "{a:?}: {e}");
+        }
+        assert!(super::check_args(&parse(&[])).is_ok());
+    }
 }
