@@ -128,6 +128,18 @@ fn read_columns<const N: usize>(
     names: [&str; N],
     what: &str,
 ) -> Result<Vec<[String; N]>, IoError> {
+    // a binary file (a CBOR configuration given where a profile belongs, say) is named
+    // as such, not as a CSV parse error about UTF-8
+    if std::str::from_utf8(text).is_err() {
+        return Err(csv_err(
+            path,
+            1,
+            format!(
+                "not a {what} CSV: the file is binary (a configuration? {what} CSVs are text, with the header {})",
+                names.join(",")
+            ),
+        ));
+    }
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_reader(text);

@@ -655,6 +655,15 @@ fn profile_csv_round_trips_bitwise_and_reads_by_name() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("\"d_theta\" missing"), "{e}");
+    // a binary file (a CBOR configuration where a profile belongs) is named as binary,
+    // not as a CSV parse error about UTF-8
+    let e = io::parse_profile_csv(&[0xa5, 0x61, 0xff, 0x00, 0x10], Path::new("p.cbor"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("p.cbor") && e.contains("binary") && e.contains("r,d_r,d_theta"),
+        "{e}"
+    );
     let e = io::parse_profile_csv(
         b"r,d_r,d_theta,err_r,err_theta,count\n1,2,3,4,5,-6\n",
         Path::new("c.csv"),
