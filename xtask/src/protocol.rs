@@ -624,157 +624,170 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     let mut failed: Vec<(String, u64, String)> = Vec::new();
     // run the seeds asked for; tabulate every seed the study holds on disk, so that the
     // table and runs CSV of each of several processes sharing the study (`--seed-from`)
-    // are the whole study's, whichever finishes last
-    let seeds = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
-    for seed in seeds {
-        // a seed outside the range is only tabulated, as with --report
-        let report = args.report || !(args.seed_from..=args.seeds).contains(&seed);
-        let shared = base.join(format!("prepared-seed-{seed}"));
-        // the error of this seed's preparation, if it failed: the groups share it, so the
-        // others fail with it instead of preparing again
-        let mut prep_failed: Option<String> = None;
-        for g in &chosen {
-            let mut params = run_params(args, n, seed, g);
-            let dir = base.join(g.name).join(format!("seed-{seed}"));
-            let failed_file = dir.join(FAILED_FILE);
-            if let Some(why) = &prep_failed {
-                if !dir.join("results.json").exists() && !report {
-                    std::fs::create_dir_all(&dir)?;
-                    amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
-                    failed.push((g.name.to_string(), seed, why.clone()));
-                    continue;
-                }
+    // are the whole study's, whichever finishes last. The seeds on disk are listed when
+    // the process starts; a second pass, tabulating only, lists them again at its end, so
+    // that seeds another process finished meanwhile are counted (session 23: two N = 20,000
+    // processes started together each wrote a runs CSV of its own seed alone)
+    let mut seeds = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
+    for pass in 0..2 {
+        if pass == 1 {
+            if args.report {
+                break;
             }
-            // a finished run serves the study if it ran every inflation asked for (with the
-            // same parameters otherwise); one that lacks some is extended by them below
-            let mut finished: Option<CycleResults> = None;
-            if dir.join("results.json").exists() {
-                let res: CycleResults =
-                    serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?;
-                let mut want = params.clone();
-                want.inflations = res.params.inflations.clone();
-                if res.params != want {
-                    anyhow::bail!(
-                        "{} holds a finished run with other parameters; move it away to rerun it with these",
-                        dir.display(),
-                    );
-                }
-                let missing: Vec<f64> = args
-                    .inflations
-                    .iter()
-                    .copied()
-                    .filter(|e| !res.params.inflations.contains(e))
-                    .collect();
-                if missing.is_empty() || report {
-                    // (tabulating only, a run with fewer inflations contributes those it has)
-                    finished = Some(res);
-                } else {
-                    // its own inflations first (their rows are kept), then the new ones,
-                    // each a cycle from the same prepared packing
-                    want.inflations.extend(&missing);
-                    eprintln!(
-                        "protocol: {} seed {seed} extended by ε = {missing:?} ...",
-                        g.name
-                    );
-                    params = want;
-                }
-            }
-            let res: CycleResults = if let Some(res) = finished {
-                res
-            } else if !dir.join("results.json").exists() && failed_file.exists() {
-                // a run that failed is not retried by itself (it may have spent an hour
-                // failing); the study goes on without it and lists it
-                let why = std::fs::read_to_string(&failed_file)?;
-                if !report {
-                    eprintln!(
-                        "protocol: {} seed {seed} failed before; delete {} to retry it",
-                        g.name,
-                        failed_file.display()
-                    );
-                }
-                failed.push((g.name.to_string(), seed, why.trim().to_string()));
-                continue;
-            } else if report {
-                continue;
-            } else {
-                // share the prepared packing of this seed between the groups
-                let ck = shared.join("checkpoints/prepared.cbor");
-                if ck.exists() && !dir.join("checkpoints/prepared.cbor").exists() {
-                    std::fs::create_dir_all(dir.join("checkpoints"))?;
-                    std::fs::copy(&ck, dir.join("checkpoints/prepared.cbor"))?;
-                }
-                if let Some(from) = &args.prep_from
-                    && !ck.exists()
-                    && !dir.join("checkpoints").exists()
-                {
-                    let to = dir.join("checkpoints/prepared.partial.cbor");
-                    let note = amorph_cycle::branch_preparation(from, &params.pack, &to)?;
-                    eprintln!("protocol: {} seed {seed}: {note}", g.name);
-                }
-                let resume = dir.join("checkpoints").exists();
-                eprintln!("protocol: {} seed {seed} (N = {n}) ...", g.name);
-                // long runs (a damped leg at N = 80,000 takes hours) say where they are
-                let mut printer = crate::paper_cycle::progress_printer_every(60.0);
-                let res = match run_by_inflation(&params, &dir, resume, &mut printer) {
-                    Ok(res) => res,
-                    Err(e)
-                        if matches!(
-                            e.downcast_ref::<amorph_cycle::CycleError>(),
-                            Some(amorph_cycle::CycleError::Locked(_))
-                        ) =>
-                    {
-                        // another process runs it (a study shared by processes): not a
-                        // failure of the run, so nothing is recorded against it
-                        eprintln!("protocol: {} seed {seed} skipped: {e}", g.name);
-                        continue;
-                    }
-                    Err(e) => {
-                        // one failed run (a relaxation that does not converge near
-                        // jamming, say) must not stop an ensemble: record it and go on
-                        let why = e.to_string();
-                        eprintln!("protocol: {} seed {seed} failed: {why}", g.name);
-                        if !dir.join("checkpoints/prepared.cbor").exists() {
-                            prep_failed = Some(why.clone());
-                        }
+            seeds = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
+            rows.clear();
+            failed.clear();
+        }
+        for seed in seeds.iter().copied() {
+            // a seed outside the range is only tabulated, as with --report
+            let report = pass == 1 || args.report || !(args.seed_from..=args.seeds).contains(&seed);
+            let shared = base.join(format!("prepared-seed-{seed}"));
+            // the error of this seed's preparation, if it failed: the groups share it, so the
+            // others fail with it instead of preparing again
+            let mut prep_failed: Option<String> = None;
+            for g in &chosen {
+                let mut params = run_params(args, n, seed, g);
+                let dir = base.join(g.name).join(format!("seed-{seed}"));
+                let failed_file = dir.join(FAILED_FILE);
+                if let Some(why) = &prep_failed {
+                    if !dir.join("results.json").exists() && !report {
                         std::fs::create_dir_all(&dir)?;
                         amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
-                        failed.push((g.name.to_string(), seed, why));
-                        write_tables(&out, n, args, &chosen, &rows, &failed)?;
+                        failed.push((g.name.to_string(), seed, why.clone()));
                         continue;
                     }
+                }
+                // a finished run serves the study if it ran every inflation asked for (with the
+                // same parameters otherwise); one that lacks some is extended by them below
+                let mut finished: Option<CycleResults> = None;
+                if dir.join("results.json").exists() {
+                    let res: CycleResults =
+                        serde_json::from_slice(&std::fs::read(dir.join("results.json"))?)?;
+                    let mut want = params.clone();
+                    want.inflations = res.params.inflations.clone();
+                    if res.params != want {
+                        anyhow::bail!(
+                            "{} holds a finished run with other parameters; move it away to rerun it with these",
+                            dir.display(),
+                        );
+                    }
+                    let missing: Vec<f64> = args
+                        .inflations
+                        .iter()
+                        .copied()
+                        .filter(|e| !res.params.inflations.contains(e))
+                        .collect();
+                    if missing.is_empty() || report {
+                        // (tabulating only, a run with fewer inflations contributes those it has)
+                        finished = Some(res);
+                    } else {
+                        // its own inflations first (their rows are kept), then the new ones,
+                        // each a cycle from the same prepared packing
+                        want.inflations.extend(&missing);
+                        eprintln!(
+                            "protocol: {} seed {seed} extended by ε = {missing:?} ...",
+                            g.name
+                        );
+                        params = want;
+                    }
+                }
+                let res: CycleResults = if let Some(res) = finished {
+                    res
+                } else if !dir.join("results.json").exists() && failed_file.exists() {
+                    // a run that failed is not retried by itself (it may have spent an hour
+                    // failing); the study goes on without it and lists it
+                    let why = std::fs::read_to_string(&failed_file)?;
+                    if !report {
+                        eprintln!(
+                            "protocol: {} seed {seed} failed before; delete {} to retry it",
+                            g.name,
+                            failed_file.display()
+                        );
+                    }
+                    failed.push((g.name.to_string(), seed, why.trim().to_string()));
+                    continue;
+                } else if report {
+                    continue;
+                } else {
+                    // share the prepared packing of this seed between the groups
+                    let ck = shared.join("checkpoints/prepared.cbor");
+                    if ck.exists() && !dir.join("checkpoints/prepared.cbor").exists() {
+                        std::fs::create_dir_all(dir.join("checkpoints"))?;
+                        std::fs::copy(&ck, dir.join("checkpoints/prepared.cbor"))?;
+                    }
+                    if let Some(from) = &args.prep_from
+                        && !ck.exists()
+                        && !dir.join("checkpoints").exists()
+                    {
+                        let to = dir.join("checkpoints/prepared.partial.cbor");
+                        let note = amorph_cycle::branch_preparation(from, &params.pack, &to)?;
+                        eprintln!("protocol: {} seed {seed}: {note}", g.name);
+                    }
+                    let resume = dir.join("checkpoints").exists();
+                    eprintln!("protocol: {} seed {seed} (N = {n}) ...", g.name);
+                    // long runs (a damped leg at N = 80,000 takes hours) say where they are
+                    let mut printer = crate::paper_cycle::progress_printer_every(60.0);
+                    let res = match run_by_inflation(&params, &dir, resume, &mut printer) {
+                        Ok(res) => res,
+                        Err(e)
+                            if matches!(
+                                e.downcast_ref::<amorph_cycle::CycleError>(),
+                                Some(amorph_cycle::CycleError::Locked(_))
+                            ) =>
+                        {
+                            // another process runs it (a study shared by processes): not a
+                            // failure of the run, so nothing is recorded against it
+                            eprintln!("protocol: {} seed {seed} skipped: {e}", g.name);
+                            continue;
+                        }
+                        Err(e) => {
+                            // one failed run (a relaxation that does not converge near
+                            // jamming, say) must not stop an ensemble: record it and go on
+                            let why = e.to_string();
+                            eprintln!("protocol: {} seed {seed} failed: {why}", g.name);
+                            if !dir.join("checkpoints/prepared.cbor").exists() {
+                                prep_failed = Some(why.clone());
+                            }
+                            std::fs::create_dir_all(&dir)?;
+                            amorph_io::write_atomic(&failed_file, format!("{why}\n").as_bytes())?;
+                            failed.push((g.name.to_string(), seed, why));
+                            write_tables(&out, n, args, &chosen, &rows, &failed)?;
+                            continue;
+                        }
+                    };
+                    if !ck.exists() {
+                        // atomically: another process of the study may be reading it
+                        std::fs::create_dir_all(shared.join("checkpoints"))?;
+                        amorph_io::write_atomic(
+                            &ck,
+                            &std::fs::read(dir.join("checkpoints/prepared.cbor"))?,
+                        )?;
+                    }
+                    res
                 };
-                if !ck.exists() {
-                    // atomically: another process of the study may be reading it
-                    std::fs::create_dir_all(shared.join("checkpoints"))?;
-                    amorph_io::write_atomic(
-                        &ck,
-                        &std::fs::read(dir.join("checkpoints/prepared.cbor"))?,
-                    )?;
+                // every inflation the run has, asked for or not: the runs CSV keeps them all
+                // (a later `--inflations 0.05` would otherwise rewrite it with ε = 5 % only);
+                // the tables show those asked for
+                for rr in run_rows(g.name, seed, &dir, &res)? {
+                    if !report {
+                        eprintln!(
+                            "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, cycle {:.0} s",
+                            g.name,
+                            rr.eps,
+                            rr.delta_e_percent,
+                            rr.delta_p_percent,
+                            rr.kappa_o,
+                            rr.rearranged,
+                            rr.dem_steps,
+                            rr.fire_steps,
+                            rr.seconds
+                        );
+                    }
+                    rows.push(rr);
                 }
-                res
-            };
-            // every inflation the run has, asked for or not: the runs CSV keeps them all
-            // (a later `--inflations 0.05` would otherwise rewrite it with ε = 5 % only);
-            // the tables show those asked for
-            for rr in run_rows(g.name, seed, &dir, &res)? {
                 if !report {
-                    eprintln!(
-                        "  {} seed {seed} ε = {}: ΔE {:.2} %, ΔP {:.2} %, κo {:.3}, rearranged {:.3}, {} DEM + {} FIRE steps, cycle {:.0} s",
-                        g.name,
-                        rr.eps,
-                        rr.delta_e_percent,
-                        rr.delta_p_percent,
-                        rr.kappa_o,
-                        rr.rearranged,
-                        rr.dem_steps,
-                        rr.fire_steps,
-                        rr.seconds
-                    );
+                    write_tables(&out, n, args, &chosen, &rows, &failed)?;
                 }
-                rows.push(rr);
-            }
-            if !report {
-                write_tables(&out, n, args, &chosen, &rows, &failed)?;
             }
         }
     }
