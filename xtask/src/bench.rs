@@ -224,7 +224,6 @@ fn dem_table(args: &BenchArgs, contact: ContactParams, kernel: Kernel) -> anyhow
     Ok(())
 }
 
-/// Run the benchmarks and print the figures.
 /// The benchmark's sizes and step count, checked before any measurement: `--n 0` used to
 /// print the table's header, then fail inside the packing with an annulus message.
 fn check_args(args: &BenchArgs) -> anyhow::Result<()> {
@@ -243,6 +242,7 @@ fn check_args(args: &BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Run the benchmarks and print the figures.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     check_args(args)?;
     let contact = ContactParams {

@@ -366,7 +366,6 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// Run the comparison and write the summary.
 /// The starts `start` knows.
 const STARTS: [&str; 3] = ["random", "inflate-5", "inflate-25"];
 
@@ -398,6 +397,7 @@ fn check_args(args: &MinimisersArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Run the comparison and write the summary.
 pub fn run(args: &MinimisersArgs) -> anyhow::Result<()> {
     check_args(args)?;
     let root = crate::root();

@@ -625,22 +625,23 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     // run the seeds asked for; tabulate every seed the study holds on disk, so that the
     // table and runs CSV of each of several processes sharing the study (`--seed-from`)
     // are the whole study's, whichever finishes last. The seeds on disk are listed when
-    // the process starts; a second pass, tabulating only, lists them again at its end, so
-    // that seeds another process finished meanwhile are counted (session 23: two N = 20,000
-    // processes started together each wrote a runs CSV of its own seed alone)
-    let mut seeds = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
+    // the process starts; a second pass lists them again at its end and tabulates those
+    // another process finished meanwhile (all outside this one's range), so that they are
+    // counted too (session 23: two N = 20,000 processes started together each wrote a runs
+    // CSV of its own seed alone)
+    let first = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
+    let mut seeds = first.clone();
     for pass in 0..2 {
         if pass == 1 {
             if args.report {
                 break;
             }
             seeds = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
-            rows.clear();
-            failed.clear();
+            seeds.retain(|s| !first.contains(s));
         }
         for seed in seeds.iter().copied() {
             // a seed outside the range is only tabulated, as with --report
-            let report = pass == 1 || args.report || !(args.seed_from..=args.seeds).contains(&seed);
+            let report = args.report || !(args.seed_from..=args.seeds).contains(&seed);
             let shared = base.join(format!("prepared-seed-{seed}"));
             // the error of this seed's preparation, if it failed: the groups share it, so the
             // others fail with it instead of preparing again

@@ -561,31 +561,11 @@ fn damaged_swapped_and_foreign_checkpoints_are_refused_and_results_kept() {
 fn an_output_extension_amorph_does_not_write_is_refused() {
     let d = scratch("out-ext");
     let p = d.join("p.cbor");
-    ok(&[
-        "pack",
-        "--n",
-        "60",
-        "--phi",
-        "0.8",
-        "--seed",
-        "1",
-        "-o",
-        s(&p),
-        "-q",
-    ]);
+    let pack = ["pack", "--n", "60", "--phi", "0.8", "--seed", "1", "-o"];
+    ok(&[&pack[..], &[s(&p), "-q"]].concat());
     let txt = d.join("out.txt");
     for a in [
-        vec![
-            "pack",
-            "--n",
-            "60",
-            "--phi",
-            "0.8",
-            "--seed",
-            "1",
-            "-o",
-            s(&txt),
-        ],
+        [&pack[..], &[s(&txt)]].concat(),
         vec!["relax", s(&p), "-o", s(&txt)],
         vec![
             "md",
