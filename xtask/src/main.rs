@@ -20,6 +20,7 @@ mod dissipation;
 mod lammps;
 mod loss_profile;
 mod minimisers;
+mod newton;
 mod paper;
 mod paper_cycle;
 mod pc_sweep;

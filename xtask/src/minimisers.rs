@@ -52,7 +52,8 @@ pub struct MinimisersArgs {
     /// fire-nocap (no displacement cap), lbfgs-M (memory M), cg (Polak–Ribière+, restart
     /// every 200 iterations, first trial step 10⁻³), cg-STEP (first trial step STEP); a
     /// suffix -hz on lbfgs-M or cg[-STEP] takes the Hager–Zhang line search instead of
-    /// More–Thuente.
+    /// More–Thuente; newton (a shifted Newton method on the sparse Cholesky of the exact
+    /// Hessian) and fire-newton-F (FIRE down to F_max < F, then newton).
     #[arg(
         long,
         value_delimiter = ',',
@@ -78,6 +79,9 @@ enum Method {
     /// lightest mass, as a fraction of the stiffest disk's).
     Jacobi(FireParams, f64),
     Gradient(GradientParams),
+    /// Newton with a shifted sparse Cholesky (crate::newton), after FIRE down to
+    /// F_max < the first number (0: Newton from the start).
+    Newton(f64, f64, u64),
 }
 
 fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method> {
@@ -102,6 +106,13 @@ fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method>
     };
     Ok(match name {
         "fire" => Method::Fire(fire),
+        "newton" => Method::Newton(0.0, f_tol, budget),
+        _ if name.starts_with("fire-newton-") => {
+            let switch = name["fire-newton-".len()..].parse().map_err(|_| {
+                anyhow::anyhow!("method {name:?}: the F_max after fire-newton- must be a number, e.g. fire-newton-1e-3")
+            })?;
+            Method::Newton(switch, f_tol, budget)
+        }
         "fire-dtmax6" => Method::Fire(FireParams {
             dt_max: 6e-3,
             ..fire
@@ -160,7 +171,7 @@ fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method>
                 })
             } else {
                 anyhow::bail!(
-                    "unknown method {name:?}: use fire, fire-dtmax6, fire-ndelay5, fire-adapt[-F], fire-jacobi[-F], fire-nocap, lbfgs-M or cg[-STEP]"
+                    "unknown method {name:?}: use fire, fire-dtmax6, fire-ndelay5, fire-adapt[-F], fire-jacobi[-F], fire-nocap, fire-newton-F, newton, lbfgs-M or cg[-STEP]"
                 )
             }
         }
@@ -219,10 +230,45 @@ fn start(root: &Path, name: &str, n: usize, seed: u64) -> anyhow::Result<Config>
 fn run_one(cfg: &Config, method: &Method) -> anyhow::Result<(bool, u64, f64, f64, String)> {
     let mut c = cfg.clone();
     let mut ff = ForceField::new(&c, ContactParams::default())?;
+    if let Method::Newton(switch, f_tol, budget) = method {
+        let mut fire_evals = 0;
+        if *switch > 0.0 {
+            let p = FireParams {
+                f_tol: *switch,
+                max_steps: *budget,
+                ..FireParams::default()
+            };
+            let x: &mut [f64] = bytemuck::cast_slice_mut(&mut c.pos);
+            fire_evals = match minimize(&mut Disks(&mut ff), x, &p) {
+                Ok(r) => r.evaluations,
+                Err(FireError::NotConverged { report, .. } | FireError::Stalled { report, .. }) => {
+                    report.evaluations
+                }
+                Err(e) => return Err(e.into()),
+            };
+        }
+        let t0 = Instant::now();
+        let r = crate::newton::newton(&mut ff, &mut c.pos, *f_tol, *budget);
+        return Ok((
+            r.converged,
+            fire_evals + r.evaluations,
+            r.energy,
+            r.f_max,
+            format!(
+                "{fire_evals} FIRE evaluations, then {} iterations, {} factorisations, {} symbolic, {:.2} s linear algebra, {:.2} s Newton",
+                r.iterations,
+                r.factorisations,
+                r.symbolic,
+                r.secs_linear,
+                t0.elapsed().as_secs_f64()
+            ),
+        ));
+    }
     let x: &mut [f64] = bytemuck::cast_slice_mut(&mut c.pos);
     let mut obj = Disks(&mut ff);
     Ok(match method {
         Method::Jacobi(p, floor) => return run_jacobi(obj.0, x, p, *floor),
+        Method::Newton(..) => unreachable!("handled above"),
         Method::Fire(p) => match minimize(&mut obj, x, p) {
             Ok(r) => (
                 true,
