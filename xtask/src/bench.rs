@@ -46,6 +46,22 @@ pub struct BenchArgs {
     /// N of the relaxation from random (and of the LAMMPS comparison).
     #[arg(long, default_value_t = 10_000)]
     relax_n: usize,
+    /// Time the per-step figure on this configuration (any file amorph reads, e.g. a
+    /// cycle's `configs/prepared.cbor`) instead of the cached relaxed packings of `--n`.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+}
+
+/// The packings the per-step figures are timed on: `--config`'s, or those of `--n`.
+fn packings(args: &BenchArgs) -> anyhow::Result<Vec<Config>> {
+    match &args.config {
+        Some(p) => Ok(vec![
+            amorph_io::read_any(p, None)
+                .map_err(|e| anyhow::anyhow!("--config {}: {e}", p.display()))?
+                .config,
+        ]),
+        None => args.n.iter().map(|&n| relaxed_packing(n)).collect(),
+    }
 }
 
 fn kernel_by_name(name: &str) -> anyhow::Result<Kernel> {
@@ -208,8 +224,8 @@ fn dem_table(args: &BenchArgs, contact: ContactParams, kernel: Kernel) -> anyhow
         "| N | threads | FIRE | damped (γ_n 500, γ_v 0.5) | viscous (γ_v 1) | damped / FIRE | viscous / FIRE |"
     );
     println!("|---|---|---|---|---|---|---|");
-    for &n in &args.n {
-        let cfg = relaxed_packing(n)?;
+    for cfg in packings(args)? {
+        let n = cfg.n();
         for threads in [1, 2] {
             let fire = per_step(&cfg, threads, args.steps, contact, kernel)?;
             let d = per_step_dem(&cfg, threads, args.steps, contact, damped)?;
@@ -253,11 +269,12 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         return vs_lammps(args.relax_n, contact);
     }
     let kernel = kernel_by_name(&args.kernel)?;
+    let cfgs = packings(args)?;
     println!("kernel {kernel:?}, skin {}", args.skin);
     println!("| N | threads | µs per disk-step |");
     println!("|---|---|---|");
-    for &n in &args.n {
-        let cfg = relaxed_packing(n)?;
+    for cfg in cfgs {
+        let n = cfg.n();
         for threads in [1, 2] {
             let us = per_step(&cfg, threads, args.steps, contact, kernel)?;
             println!("| {n} | {threads} | {us:.4} |");
