@@ -13,8 +13,9 @@
 //! written after each of its inflations, so `--report` tabulates a study still running
 //! with the inflations it has finished). A run that fails (a
 //! relaxation that does not converge, say) does not stop the study: its error goes to
-//! its directory's `failed.txt`, the table lists it, and later invocations skip it until
-//! that file is deleted. A run another process holds (its directory is locked) is
+//! its directory's `failed.txt`, the table lists it, later invocations skip it until
+//! that file is deleted, and the invocation ends with an error naming it (after its
+//! table; `--report` only tabulates and succeeds). A run another process holds (its directory is locked) is
 //! skipped, not recorded as failed.
 
 use std::fmt::Write as _;
@@ -798,7 +799,30 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
         "{}",
         std::fs::read_to_string(out.join(format!("{stem}.md")))?
     );
-    Ok(())
+    failures_are_an_error(&failed, args.report, &base)
+}
+
+/// A study with failed runs is not finished: after its table, the invocation fails,
+/// naming them (a script or a Slurm array must not read exit code 0 as "all ran";
+/// until session 24 it did). `--report` only tabulates, so it succeeds.
+fn failures_are_an_error(
+    failed: &[(String, u64, String)],
+    report: bool,
+    base: &Path,
+) -> anyhow::Result<()> {
+    if failed.is_empty() || report {
+        return Ok(());
+    }
+    let which: Vec<String> = failed
+        .iter()
+        .map(|(g, seed, _)| format!("{g} seed {seed}"))
+        .collect();
+    anyhow::bail!(
+        "{} run(s) of the study failed: {} (left out of the table above; each one's error is in its failed.txt under {}; delete that file to run it again)",
+        failed.len(),
+        which.join(", "),
+        base.display()
+    )
 }
 
 /// The study's rows of one finished run (group `group`, seed `seed`, run directory `dir`):
@@ -1386,6 +1410,27 @@ mod tests {
         // the study's defaults pass
         let p = Cli::try_parse_from(["protocol", "--n", "50"]).unwrap().p;
         assert!(check_params(&p, 50, &groups().iter().collect::<Vec<_>>()).is_ok());
+    }
+
+    #[test]
+    fn a_study_with_failed_runs_ends_in_an_error_that_names_them() {
+        let base = Path::new("/study");
+        assert!(failures_are_an_error(&[], false, base).is_ok());
+        let failed = vec![
+            ("fire".to_string(), 2, "did not converge".to_string()),
+            ("visc-1".to_string(), 5, "did not converge".to_string()),
+        ];
+        let e = failures_are_an_error(&failed, false, base)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("2 run(s)")
+                && e.contains("fire seed 2, visc-1 seed 5")
+                && e.contains("failed.txt under /study"),
+            "{e}"
+        );
+        // --report only tabulates: it succeeds whatever the runs did
+        assert!(failures_are_an_error(&failed, true, base).is_ok());
     }
 
     #[test]
