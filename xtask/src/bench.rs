@@ -486,6 +486,11 @@ mod tests {
             (&["--relax-n", "0"][..], "got 0"),
             (&["--steps", "0"][..], "--steps"),
             (&["--skin", "0"][..], "--skin 0"),
+            // an unreadable configuration is named before any table is printed
+            (
+                &["--no-relax", "--config", "/nonexistent/p.cbor"][..],
+                "--config /nonexistent/p.cbor: cannot read",
+            ),
         ] {
             let e = super::run(&parse(a)).unwrap_err().to_string();
             assert!(e.contains(want), "{a:?}: {e}");
