@@ -632,6 +632,10 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
     // CSV of its own seed alone)
     let first = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
     let mut seeds = first.clone();
+    // (seed, group) of the runs this process skipped because another one held them: the
+    // second pass tabulates those the other process finished meanwhile (before session
+    // 24 they were left out of the tables of a process that finished last)
+    let mut locked: Vec<(u64, &str)> = Vec::new();
     for pass in 0..2 {
         if pass == 1 {
             if args.report {
@@ -639,15 +643,23 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
             }
             seeds = study_seeds(&base, &chosen, args.seed_from..=args.seeds)?;
             seeds.retain(|s| !first.contains(s));
+            seeds.extend(locked.iter().map(|(s, _)| *s));
+            seeds.sort_unstable();
+            seeds.dedup();
         }
         for seed in seeds.iter().copied() {
+            // a run skipped for its lock is revisited alone, and only tabulated
+            let revisit = pass == 1 && first.contains(&seed);
             // a seed outside the range is only tabulated, as with --report
-            let report = args.report || !(args.seed_from..=args.seeds).contains(&seed);
+            let report = args.report || revisit || !(args.seed_from..=args.seeds).contains(&seed);
             let shared = base.join(format!("prepared-seed-{seed}"));
             // the error of this seed's preparation, if it failed: the groups share it, so the
             // others fail with it instead of preparing again
             let mut prep_failed: Option<String> = None;
             for g in &chosen {
+                if revisit && !locked.contains(&(seed, g.name)) {
+                    continue;
+                }
                 let mut params = run_params(args, n, seed, g);
                 let dir = base.join(g.name).join(format!("seed-{seed}"));
                 let failed_file = dir.join(FAILED_FILE);
@@ -740,6 +752,7 @@ pub fn run(args: &ProtocolArgs) -> anyhow::Result<()> {
                             // another process runs it (a study shared by processes): not a
                             // failure of the run, so nothing is recorded against it
                             eprintln!("protocol: {} seed {seed} skipped: {e}", g.name);
+                            locked.push((seed, g.name));
                             continue;
                         }
                         Err(e) => {
