@@ -49,7 +49,7 @@ fn add(a: &mut [f64; 4], b: &[f64; 4]) {
 
 impl ForceField {
     /// The Hessian of the energy at `pos` (see [`Hessian`]); rebuilds the neighbour list
-    /// first if the rebuild rule requires it. Serial; its cost is a few force evaluations.
+    /// first if the rebuild rule requires it. Serial.
     pub fn hessian(&mut self, pos: &[DVec2]) -> Hessian {
         self.list.ensure(pos, &self.radius, self.r_in, self.r_out);
         let n = pos.len();
