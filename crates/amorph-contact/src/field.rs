@@ -178,7 +178,26 @@ pub struct ForceField {
     pub(crate) r_out: f64,
     pub(crate) list: NeighbourList,
     pub(crate) partials: Vec<(f64, f64, f64)>,
+    /// The central-disk and wall terms of the last evaluation, one per candidate of the
+    /// list's `inner` and `wall` (summed into the totals in that order).
+    inner_terms: Vec<RimTerm>,
+    wall_terms: Vec<RimTerm>,
     kernel: Kernel,
+}
+
+/// One disk's contact with the central disk or the wall, as its share of the totals.
+#[derive(Clone, Copy, Debug, Default)]
+struct RimTerm {
+    hit: bool,
+    /// (2/5) F δ.
+    energy: f64,
+    /// ℓ F: the virial term (central disk) or the moment |x_i| F (wall).
+    moment: f64,
+    fm: f64,
+    /// F along the centre–disk direction.
+    fvec: DVec2,
+    /// ∂E/∂r_out at fixed positions (wall).
+    de_dr_out: f64,
 }
 
 impl ForceField {
@@ -193,6 +212,8 @@ impl ForceField {
             r_out: cfg.r_out,
             list: NeighbourList::with_coef_scale(params.skin, params.kn),
             partials: Vec::new(),
+            inner_terms: Vec::new(),
+            wall_terms: Vec::new(),
             kernel: Kernel::default(),
         })
     }
@@ -273,6 +294,36 @@ impl ForceField {
     /// Forces on the mobile disks at `pos` into `forces`, with the energy, virial and wall
     /// sums. Rebuilds the neighbour list if the rebuild rule requires it.
     pub fn compute(&mut self, pos: &[DVec2], forces: &mut [DVec2]) -> Totals {
+        // one () per group: a vector of zero-sized values allocates nothing
+        let mut out = vec![(); pos.len().div_ceil(CHUNK)];
+        self.compute_grouped(pos, forces, CHUNK, &mut out, &|_, _| ())
+            .expect("CHUNK is a group size")
+    }
+
+    /// Disks per [`compute_grouped`](Self::compute_grouped) group must be a multiple of
+    /// this (the kernel's chunk).
+    pub const GROUP_QUANTUM: usize = CHUNK;
+
+    /// [`compute`](Self::compute), and `hook(g, forces of group g)` run once per group of
+    /// `group` consecutive disks (the last one shorter) as soon as that group's forces are
+    /// final, on the thread that finished them, its value put in `out[g]`: work on the
+    /// fresh forces (FIRE's reductions, [`amorph_fire`'s fused sums]) without another
+    /// parallel pass over memory. `out` must have one slot per group. The forces and totals are bitwise those of
+    /// [`compute`](Self::compute), for any `group` and thread count: every chunk of the
+    /// kernel is computed by the same code, each disk gets its central-disk and wall
+    /// terms after its pairs, and the totals sum the chunks and those terms in one fixed
+    /// order. Returns `None`, having done nothing, when `group` is not a positive
+    /// multiple of [`GROUP_QUANTUM`](Self::GROUP_QUANTUM) or `out` has the wrong length.
+    ///
+    /// [`amorph_fire`'s fused sums]: https://docs.rs/amorph-fire
+    pub fn compute_grouped<T: Send>(
+        &mut self,
+        pos: &[DVec2],
+        forces: &mut [DVec2],
+        group: usize,
+        out: &mut [T],
+        hook: &(dyn Fn(usize, &[DVec2]) -> T + Sync),
+    ) -> Option<Totals> {
         assert_eq!(
             pos.len(),
             self.radius.len(),
@@ -283,151 +334,98 @@ impl ForceField {
             forces.len(),
             "positions and forces differ in length"
         );
+        let n_groups = pos.len().div_ceil(group.max(1));
+        if group == 0 || group % CHUNK != 0 || out.len() != n_groups {
+            return None;
+        }
         if !self.list.fits(pos.len(), self.r_in, self.r_out) {
             self.list.build(pos, &self.radius, self.r_in, self.r_out);
         }
         // The kernel also measures how far disks moved since the list was built; if one
         // moved more than half the skin, the list may miss a contact: rebuild and redo.
         let lim = 0.25 * self.list.skin() * self.list.skin();
-        let mut t = self.pair_kernel(pos, forces);
-        if t.2 > lim {
+        let mut m = self.region(pos, forces, group, out, hook);
+        if m > lim {
             self.list.build(pos, &self.radius, self.r_in, self.r_out);
-            t = self.pair_kernel(pos, forces);
+            m = self.region(pos, forces, group, out, hook);
         }
+        debug_assert!(m <= lim);
+        // the totals in one fixed order: the chunks', then the central disk's and the
+        // wall's terms in list order
+        let (energy, virial, _) = reduce_partials(&self.partials);
         let mut t = Totals {
-            energy: t.0,
-            virial: t.1,
+            energy,
+            virial,
             ..Totals::default()
         };
-        let kn = self.params.kn;
-        let radius = &self.radius[..];
-        let list = &self.list;
-        // central disk: an ordinary pair partner of radius r_in at the origin
-        let r_in = self.r_in;
-        for &i in &list.inner {
-            let i = i as usize;
-            let (xi, ri) = (pos[i], radius[i]);
-            let s = ri + r_in;
-            let d2 = xi.length_squared();
-            if d2 < s * s {
-                let l = d2.sqrt();
-                let delta = s - l;
-                let fm = hertz_force(kn, ri * r_in / s, delta);
-                let dir = if l > 0.0 { xi / l } else { DVec2::X };
-                forces[i] += dir * fm;
-                t.energy += 0.4 * fm * delta;
-                t.virial += l * fm;
-                t.inner_force += fm;
-                t.inner_force_vec -= dir * fm;
-            }
+        for term in self.inner_terms.iter().filter(|r| r.hit) {
+            t.energy += term.energy;
+            t.virial += term.moment;
+            t.inner_force += term.fm;
+            t.inner_force_vec -= term.fvec;
         }
-        // outer wall
-        let r_out = self.r_out;
-        let kn = self.params.wall_kn();
-        for &i in &list.wall {
-            let i = i as usize;
-            let (xi, ri) = (pos[i], radius[i]);
-            let l = xi.length();
-            let delta = l + ri - r_out;
-            if delta > 0.0 {
-                let fm = hertz_force(kn, self.params.wall_reff(ri, r_out), delta);
-                let dir = xi / l;
-                forces[i] -= dir * fm;
-                t.energy += 0.4 * fm * delta;
-                t.wall_force += fm;
-                t.wall_force_vec += dir * fm;
-                t.wall_moment += l * fm;
-                t.wall_de_dr_out += self.params.wall_de_dr_out(ri, r_out, fm, delta);
-            }
+        for term in self.wall_terms.iter().filter(|r| r.hit) {
+            t.energy += term.energy;
+            t.wall_force += term.fm;
+            t.wall_force_vec += term.fvec;
+            t.wall_moment += term.moment;
+            t.wall_de_dr_out += term.de_dr_out;
         }
-        t
+        Some(t)
     }
 
-    /// Disk–disk forces into `forces`; returns (energy, virial, max squared displacement
-    /// since the last list build).
-    fn pair_kernel(&mut self, pos: &[DVec2], forces: &mut [DVec2]) -> (f64, f64, f64) {
-        match self.kernel {
-            Kernel::Radii => {
-                let kn = self.params.kn;
-                self.pair_kernel_with(pos, forces, kn, disk_radii)
-            }
-            Kernel::Half => self.pair_kernel_half(pos, forces),
-        }
-    }
-
-    /// [`Kernel::Half`]: per chunk, the local pairs once (force added to both disks),
-    /// then the remote entries (force on the chunk's disk only), each as one flat stream
-    /// two entries at a time.
-    fn pair_kernel_half(&mut self, pos: &[DVec2], forces: &mut [DVec2]) -> (f64, f64, f64) {
-        let list = &self.list;
-        let ref_pos = &list.ref_pos[..];
-        self.partials.resize(list.chunks.len(), (0.0, 0.0, 0.0));
-        forces
-            .par_chunks_mut(CHUNK)
-            .zip(list.chunks.par_iter())
-            .zip(self.partials.par_iter_mut())
-            .enumerate()
-            .for_each(|(ci, ((fch, lch), part))| {
-                let base = ci * CHUNK;
-                let pch = &pos[base..base + fch.len()];
-                let moved = pch
-                    .iter()
-                    .zip(&ref_pos[base..base + fch.len()])
-                    .fold(0.0f64, |m, (a, b)| m.max((*a - *b).length_squared()));
-                fch.fill(DVec2::ZERO);
-                let (e1, v1) = half_stream::<true>(&lch.loc_ij, &lch.loc_coef, pch, pos, fch);
-                let (e2, v2) = half_stream::<false>(&lch.rem_ij, &lch.rem_coef, pch, pos, fch);
-                // the coefficients carry k_n; local pairs seen once, remote ones twice
-                *part = (0.4 * e1 + 0.2 * e2, v1 + 0.5 * v2, moved);
-            });
-        reduce_partials(&self.partials)
-    }
-
-    /// The chunked, deterministic driver around a per-disk kernel `disk`, which returns
-    /// (force on i, Σ δF, Σ ℓF) over the neighbour entries of disk i.
-    #[inline(always)]
-    fn pair_kernel_with<K>(
+    /// One parallel region over groups of `group` disks (a `rayon::join` recursion that
+    /// cuts every buffer at group boundaries, so nothing is allocated): each group's
+    /// kernel chunks (nested, so rayon balances chunks, not groups), then its disks'
+    /// central-disk and wall terms (into `inner_terms`/`wall_terms`), then the hook.
+    /// Fills `partials` with the chunks' (energy, virial, max squared move); returns the
+    /// largest move.
+    fn region<T: Send>(
         &mut self,
         pos: &[DVec2],
         forces: &mut [DVec2],
-        kn: f64,
-        disk: K,
-    ) -> (f64, f64, f64)
-    where
-        K: Fn(&DiskInput<'_>) -> (DVec2, f64, f64) + Sync,
-    {
-        let radius = &self.radius[..];
-        let list = &self.list;
-        let ref_pos = &list.ref_pos[..];
-        self.partials.resize(list.chunks.len(), (0.0, 0.0, 0.0));
-        forces
-            .par_chunks_mut(CHUNK)
-            .zip(list.chunks.par_iter())
-            .zip(self.partials.par_iter_mut())
-            .enumerate()
-            .for_each(|(ci, ((fch, lch), part))| {
-                let base = ci * CHUNK;
-                let (mut energy, mut virial, mut moved) = (0.0, 0.0, 0.0f64);
-                for (k, f) in fch.iter_mut().enumerate() {
-                    let i = base + k;
-                    let xi = pos[i];
-                    moved = moved.max((xi - ref_pos[i]).length_squared());
-                    let r = lch.offsets[k] as usize..lch.offsets[k + 1] as usize;
-                    let (fi, e, v) = disk(&DiskInput {
-                        xi,
-                        ri: radius[i],
-                        nbrs: &lch.nbrs[r],
-                        pos,
-                        radius,
-                    });
-                    *f = fi * kn;
-                    // each pair is visited twice: half of U = (2/5) F δ and of ℓF
-                    energy += 0.2 * kn * e;
-                    virial += 0.5 * kn * v;
-                }
-                *part = (energy, virial, moved);
-            });
-        reduce_partials(&self.partials)
+        group: usize,
+        out: &mut [T],
+        hook: &(dyn Fn(usize, &[DVec2]) -> T + Sync),
+    ) -> f64 {
+        let ForceField {
+            params,
+            radius,
+            r_in,
+            r_out,
+            list,
+            partials,
+            inner_terms,
+            wall_terms,
+            kernel,
+        } = self;
+        partials.resize(list.chunks.len(), (0.0, 0.0, 0.0));
+        inner_terms.resize(list.inner.len(), RimTerm::default());
+        wall_terms.resize(list.wall.len(), RimTerm::default());
+        let ctx = Region {
+            pos,
+            radius,
+            list,
+            kernel: *kernel,
+            params: *params,
+            r_in: *r_in,
+            r_out: *r_out,
+            group,
+            hook,
+        };
+        ctx.groups(
+            0,
+            Parts {
+                forces,
+                partials,
+                inner: &list.inner,
+                inner_terms,
+                wall: &list.wall,
+                wall_terms,
+                out,
+            },
+        );
+        partials.iter().fold(0.0f64, |m, p| m.max(p.2))
     }
 
     /// [`compute`](Self::compute) on flat coordinate slices `[x0, y0, x1, y1, ...]`.
@@ -613,6 +611,204 @@ impl ForceField {
             }
         }
         count
+    }
+}
+
+/// What every group of [`ForceField::region`] reads.
+struct Region<'a, T> {
+    pos: &'a [DVec2],
+    radius: &'a [f64],
+    list: &'a NeighbourList,
+    kernel: Kernel,
+    params: ContactParams,
+    r_in: f64,
+    r_out: f64,
+    group: usize,
+    hook: &'a (dyn Fn(usize, &[DVec2]) -> T + Sync),
+}
+
+/// The buffers of a run of whole groups, from the group `first` on: its disks' forces,
+/// its chunks' partial sums, its central-disk and wall candidates with their terms, and
+/// one hook slot per group.
+struct Parts<'a, T> {
+    forces: &'a mut [DVec2],
+    partials: &'a mut [(f64, f64, f64)],
+    inner: &'a [u32],
+    inner_terms: &'a mut [RimTerm],
+    wall: &'a [u32],
+    wall_terms: &'a mut [RimTerm],
+    out: &'a mut [T],
+}
+
+impl<T: Send> Region<'_, T> {
+    /// Groups `first..first + parts.out.len()`, halved until one is left.
+    fn groups(&self, first: usize, parts: Parts<'_, T>) {
+        let n_groups = parts.out.len();
+        if n_groups <= 1 {
+            if n_groups == 1 {
+                self.one_group(first, parts);
+            }
+            return;
+        }
+        let mid = n_groups / 2;
+        let cut = (first + mid) * self.group; // the first disk of the right half
+        let local = mid * self.group;
+        let (fa, fb) = parts.forces.split_at_mut(local);
+        let (pa, pb) = parts.partials.split_at_mut(local / CHUNK);
+        let ki = parts.inner.partition_point(|&i| (i as usize) < cut);
+        let (ia, ib) = parts.inner.split_at(ki);
+        let (ita, itb) = parts.inner_terms.split_at_mut(ki);
+        let kw = parts.wall.partition_point(|&i| (i as usize) < cut);
+        let (wa, wb) = parts.wall.split_at(kw);
+        let (wta, wtb) = parts.wall_terms.split_at_mut(kw);
+        let (oa, ob) = parts.out.split_at_mut(mid);
+        rayon::join(
+            || {
+                self.groups(
+                    first,
+                    Parts {
+                        forces: fa,
+                        partials: pa,
+                        inner: ia,
+                        inner_terms: ita,
+                        wall: wa,
+                        wall_terms: wta,
+                        out: oa,
+                    },
+                )
+            },
+            || {
+                self.groups(
+                    first + mid,
+                    Parts {
+                        forces: fb,
+                        partials: pb,
+                        inner: ib,
+                        inner_terms: itb,
+                        wall: wb,
+                        wall_terms: wtb,
+                        out: ob,
+                    },
+                )
+            },
+        );
+    }
+
+    /// Group `g`: its chunks' pair forces, then its disks' central-disk and wall terms
+    /// (per disk in this order, as the totals add them), then the hook on its forces.
+    fn one_group(&self, g: usize, parts: Parts<'_, T>) {
+        let Parts {
+            forces: fg,
+            partials: pg,
+            inner,
+            inner_terms,
+            wall,
+            wall_terms,
+            out,
+        } = parts;
+        let base = g * self.group;
+        let c0 = base / CHUNK;
+        if fg.len() <= CHUNK {
+            pg[0] = self.chunk(c0, fg);
+        } else {
+            fg.par_chunks_mut(CHUNK)
+                .zip(pg.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, (fch, part))| *part = self.chunk(c0 + k, fch));
+        }
+        let (pos, radius, params) = (self.pos, self.radius, &self.params);
+        let (kn, r_in, r_out) = (params.kn, self.r_in, self.r_out);
+        // central disk: an ordinary pair partner of radius r_in at the origin
+        for (&i, term) in inner.iter().zip(inner_terms.iter_mut()) {
+            let i = i as usize;
+            let (xi, ri) = (pos[i], radius[i]);
+            let s = ri + r_in;
+            let d2 = xi.length_squared();
+            *term = RimTerm::default();
+            if d2 < s * s {
+                let l = d2.sqrt();
+                let delta = s - l;
+                let fm = hertz_force(kn, ri * r_in / s, delta);
+                let dir = if l > 0.0 { xi / l } else { DVec2::X };
+                fg[i - base] += dir * fm;
+                *term = RimTerm {
+                    hit: true,
+                    energy: 0.4 * fm * delta,
+                    moment: l * fm,
+                    fm,
+                    fvec: dir * fm,
+                    de_dr_out: 0.0,
+                };
+            }
+        }
+        // outer wall
+        let wall_kn = params.wall_kn();
+        for (&i, term) in wall.iter().zip(wall_terms.iter_mut()) {
+            let i = i as usize;
+            let (xi, ri) = (pos[i], radius[i]);
+            let l = xi.length();
+            let delta = l + ri - r_out;
+            *term = RimTerm::default();
+            if delta > 0.0 {
+                let fm = hertz_force(wall_kn, params.wall_reff(ri, r_out), delta);
+                let dir = xi / l;
+                fg[i - base] -= dir * fm;
+                *term = RimTerm {
+                    hit: true,
+                    energy: 0.4 * fm * delta,
+                    moment: l * fm,
+                    fm,
+                    fvec: dir * fm,
+                    de_dr_out: params.wall_de_dr_out(ri, r_out, fm, delta),
+                };
+            }
+        }
+        out[0] = (self.hook)(g, fg);
+    }
+
+    /// Kernel chunk `ci`: its disks' pair forces into `fch`; returns its (energy, virial,
+    /// max squared move since the list was built).
+    fn chunk(&self, ci: usize, fch: &mut [DVec2]) -> (f64, f64, f64) {
+        let (pos, list) = (self.pos, self.list);
+        let base = ci * CHUNK;
+        let lch = &list.chunks[ci];
+        let ref_pos = &list.ref_pos[base..base + fch.len()];
+        match self.kernel {
+            Kernel::Half => {
+                let pch = &pos[base..base + fch.len()];
+                let moved = pch
+                    .iter()
+                    .zip(ref_pos)
+                    .fold(0.0f64, |m, (a, b)| m.max((*a - *b).length_squared()));
+                fch.fill(DVec2::ZERO);
+                let (e1, v1) = half_stream::<true>(&lch.loc_ij, &lch.loc_coef, pch, pos, fch);
+                let (e2, v2) = half_stream::<false>(&lch.rem_ij, &lch.rem_coef, pch, pos, fch);
+                // the coefficients carry k_n; local pairs seen once, remote ones twice
+                (0.4 * e1 + 0.2 * e2, v1 + 0.5 * v2, moved)
+            }
+            Kernel::Radii => {
+                let kn = self.params.kn;
+                let (mut energy, mut virial, mut moved) = (0.0, 0.0, 0.0f64);
+                for (k, f) in fch.iter_mut().enumerate() {
+                    let i = base + k;
+                    let xi = pos[i];
+                    moved = moved.max((xi - ref_pos[k]).length_squared());
+                    let r = lch.offsets[k] as usize..lch.offsets[k + 1] as usize;
+                    let (fi, e, v) = disk_radii(&DiskInput {
+                        xi,
+                        ri: self.radius[i],
+                        nbrs: &lch.nbrs[r],
+                        pos,
+                        radius: self.radius,
+                    });
+                    *f = fi * kn;
+                    // each pair is visited twice: half of U = (2/5) F δ and of ℓF
+                    energy += 0.2 * kn * e;
+                    virial += 0.5 * kn * v;
+                }
+                (energy, virial, moved)
+            }
+        }
     }
 }
 

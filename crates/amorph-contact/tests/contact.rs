@@ -271,6 +271,87 @@ fn bitwise_identical_for_any_thread_count() {
     );
 }
 
+/// `compute_grouped` is `compute` to the bit (forces and every total) for any group size,
+/// kernel and thread count, and each group's hook sees that group's final forces (its
+/// central-disk and wall terms included: the disks are in random order, so the rim
+/// disks are spread over every group); a group size that is no multiple of the kernel's
+/// chunk, or an `out` of the wrong length, is refused before anything is computed.
+#[test]
+fn grouped_evaluation_is_compute_to_the_bit_and_hooks_see_final_forces() {
+    let n = 5000;
+    let cfg = random_config(n, 5, (n as f64).sqrt() * 0.95);
+    let q = ForceField::GROUP_QUANTUM;
+    let bits = |f: &[DVec2]| {
+        f.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
+            (h ^ v.x.to_bits()).wrapping_mul(0x100_0000_01b3) ^ v.y.to_bits().rotate_left(17)
+        })
+    };
+    let totals_bits = |t: &amorph_contact::Totals| {
+        [
+            t.energy,
+            t.virial,
+            t.wall_force,
+            t.inner_force,
+            t.wall_force_vec.x,
+            t.wall_force_vec.y,
+            t.inner_force_vec.x,
+            t.inner_force_vec.y,
+            t.wall_moment,
+            t.wall_de_dr_out,
+        ]
+        .map(f64::to_bits)
+    };
+    for kernel in [Kernel::Half, Kernel::Radii] {
+        let mut ff = ForceField::new(&cfg, ContactParams::default()).unwrap();
+        ff.set_kernel(kernel);
+        let mut f_ref = vec![DVec2::ZERO; n];
+        let t_ref = ff.compute(&cfg.pos, &mut f_ref);
+        assert!(
+            t_ref.wall_force > 0.0 && t_ref.inner_force > 0.0,
+            "rim contacts exercised"
+        );
+        for threads in [1, 2] {
+            for group in [q, 2 * q, 3 * q, 8 * q] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let (t, f, out) = pool.install(|| {
+                    let mut ff = ForceField::new(&cfg, ContactParams::default()).unwrap();
+                    ff.set_kernel(kernel);
+                    let mut f = vec![DVec2::ZERO; n];
+                    let mut out = vec![(0usize, 0u64); n.div_ceil(group)];
+                    let t = ff
+                        .compute_grouped(&cfg.pos, &mut f, group, &mut out, &|g, fg| {
+                            (g * group + fg.len(), bits(fg))
+                        })
+                        .expect("a multiple of the quantum");
+                    (t, f, out)
+                });
+                let what = format!("{kernel:?}, {threads} threads, groups of {group}");
+                assert_eq!(totals_bits(&t), totals_bits(&t_ref), "{what}: totals");
+                assert_eq!(bits(&f), bits(&f_ref), "{what}: forces");
+                for (g, &(end, h)) in out.iter().enumerate() {
+                    let r = g * group..((g + 1) * group).min(n);
+                    assert_eq!(end, r.end, "{what}: group {g}'s length");
+                    assert_eq!(h, bits(&f_ref[r]), "{what}: group {g} saw other forces");
+                }
+            }
+        }
+    }
+    let mut ff = ForceField::new(&cfg, ContactParams::default()).unwrap();
+    let mut f = vec![DVec2::splat(f64::NAN); n];
+    for (group, slots) in [(0, 1), (q + 1, n.div_ceil(q + 1)), (2 * q, 2)] {
+        let mut out = vec![0u8; slots];
+        assert!(
+            ff.compute_grouped(&cfg.pos, &mut f, group, &mut out, &|_, _| 1)
+                .is_none(),
+            "groups of {group}, {slots} slots"
+        );
+        assert!(f.iter().all(|v| v.x.is_nan()) && out.iter().all(|&o| o == 0));
+    }
+}
+
 #[test]
 fn inflation_invalidates_central_candidates() {
     // a disk just outside the central disk's reach comes into contact when r_in grows
