@@ -84,6 +84,24 @@ impl Objective for Disks<'_> {
     fn curvature_bound(&mut self, x: &[f64]) -> Option<f64> {
         Some(self.0.curvature_bound(bytemuck::cast_slice(x)))
     }
+    /// The force kernel's groups are FIRE's chunks, so FIRE's sums come out of the
+    /// force pass (bitwise the same run).
+    fn evaluate_fused(
+        &mut self,
+        x: &[f64],
+        forces: &mut [f64],
+        sums: amorph_fire::FusedSums<'_>,
+        out: &mut [amorph_fire::ChunkSums],
+    ) -> Option<f64> {
+        let t = self.0.compute_grouped(
+            bytemuck::cast_slice(x),
+            bytemuck::cast_slice_mut(forces),
+            sums.chunk_len() / 2,
+            out,
+            &|g, f| sums.sums(g, bytemuck::cast_slice(f)),
+        )?;
+        Some(t.energy)
+    }
 }
 
 /// r_out for Φ = 0.85 with the central disk counted over π r_out² (the LAMMPS reference).

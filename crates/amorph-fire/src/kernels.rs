@@ -109,7 +109,7 @@ fn chunk_sums_impl(f: &[f64], v: &[f64], b: usize) -> Sums {
 }
 
 /// Partial sums of one chunk; the match lets the compiler specialise common block sizes.
-fn chunk_sums(f: &[f64], v: &[f64], b: usize) -> Sums {
+pub(crate) fn chunk_sums(f: &[f64], v: &[f64], b: usize) -> Sums {
     match b {
         1 => chunk_sums_impl(f, v, 1),
         2 => chunk_sums_impl(f, v, 2),
@@ -133,9 +133,12 @@ pub(crate) fn pass_a(layout: &Layout, f: &[f64], v: &[f64], partials: &mut [Sums
             *out = chunk_sums(fc, vc, b);
         }
     }
-    partials
-        .iter()
-        .fold(Sums::default(), |acc, s| acc.merge(*s))
+    merge(partials.iter().copied())
+}
+
+/// The chunks' partial sums combined in chunk order (the one order, for any thread count).
+pub(crate) fn merge(partials: impl Iterator<Item = Sums>) -> Sums {
+    partials.fold(Sums::default(), |acc, s| acc.merge(s))
 }
 
 /// Coefficients of pass B. Per coordinate:
@@ -217,6 +220,9 @@ fn chunk_update(x: &mut [f64], v: &mut [f64], f: &[f64], u: &Update, b: usize) -
 pub(crate) fn pass_b(layout: &Layout, x: &mut [f64], v: &mut [f64], f: &[f64], u: &Update) -> u64 {
     let (c, b) = (layout.chunk, layout.block);
     if layout.parallel {
+        // elementwise, so any cut gives the same bits: half chunks, so that a vector of
+        // few chunks (5 at N = 10,000) still splits evenly over two threads
+        let c = ((c / b) / 2).max(1) * b;
         x.par_chunks_mut(c)
             .zip(v.par_chunks_mut(c))
             .zip(f.par_chunks(c))

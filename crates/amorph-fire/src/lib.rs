@@ -72,6 +72,10 @@
 //! rayon over fixed chunks of about 4096 coordinates; reductions combine the per-chunk
 //! partial sums sequentially in chunk order, so **results are bitwise identical for any
 //! rayon thread count** (tested). Short vectors run serially with the same chunking.
+//! An objective that computes its forces chunk by chunk can take the reduction into its
+//! own pass ([`Objective::evaluate_fused`]): the same per-chunk sums, merged in the same
+//! order, so the run is bitwise the same, one parallel pass over memory shorter. The
+//! update pass is elementwise and cut into half chunks (any cut gives the same bits).
 //!
 //! # Pausing and resuming
 //!
@@ -135,6 +139,71 @@ pub trait Objective {
     /// adaptive step is not used).
     fn curvature_bound(&mut self, _x: &[f64]) -> Option<f64> {
         None
+    }
+    /// [`evaluate`](Self::evaluate) with FIRE's reduction fused in: besides the energy
+    /// and the forces, set `out[c] = sums.sums(c, forces of chunk c)` for every chunk `c`
+    /// of [`FusedSums::chunk_len`] coordinates, each as soon as that chunk's forces are
+    /// final (while they are in cache, and without the separate parallel pass over F and
+    /// v that FIRE makes otherwise). The run is then bitwise the one with `evaluate`.
+    /// Return `None`, having done nothing, to have FIRE call `evaluate` and reduce by
+    /// itself (the default).
+    fn evaluate_fused(
+        &mut self,
+        _x: &[f64],
+        _forces: &mut [f64],
+        _sums: FusedSums<'_>,
+        _out: &mut [ChunkSums],
+    ) -> Option<f64> {
+        None
+    }
+}
+
+/// FIRE's reduction of one chunk of the forces F and velocities v (F·v, |F|², |v|², the
+/// largest block |F|²), as [`Objective::evaluate_fused`] returns it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ChunkSums {
+    sums: Sums,
+    filled: bool,
+}
+
+/// What [`Objective::evaluate_fused`] is given: FIRE's cut of the coordinates into
+/// chunks and the velocities its sums need.
+#[derive(Clone, Copy, Debug)]
+pub struct FusedSums<'a> {
+    v: &'a [f64],
+    chunk: usize,
+    block: usize,
+}
+
+impl FusedSums<'_> {
+    /// Coordinates per chunk, a multiple of the block size (the last chunk may be
+    /// shorter); it does not depend on the thread count.
+    pub fn chunk_len(&self) -> usize {
+        self.chunk
+    }
+
+    /// The number of chunks (the length of `out`).
+    pub fn n_chunks(&self) -> usize {
+        self.v.len().div_ceil(self.chunk)
+    }
+
+    /// The sums of chunk `c`, whose final forces are `f` (its slice of the force vector).
+    ///
+    /// # Panics
+    /// If `f` is not chunk `c`'s length.
+    pub fn sums(&self, c: usize, f: &[f64]) -> ChunkSums {
+        let lo = c * self.chunk;
+        let hi = (lo + self.chunk).min(self.v.len());
+        assert_eq!(
+            f.len(),
+            hi.saturating_sub(lo),
+            "chunk {c} has {} coordinates",
+            hi.saturating_sub(lo)
+        );
+        ChunkSums {
+            sums: kernels::chunk_sums(f, &self.v[lo..hi], self.block),
+            filled: true,
+        }
     }
 }
 
@@ -607,6 +676,7 @@ impl<'p> Fire<'p> {
         }
         let layout = Layout::new(n, block);
         let mut partials = vec![Sums::default(); layout.n_chunks];
+        let mut fused = vec![ChunkSums::default(); layout.n_chunks];
         let cap = params.max_displacement.unwrap_or(f64::INFINITY);
         let f = &mut self.f;
         let FireState {
@@ -622,8 +692,25 @@ impl<'p> Fire<'p> {
         } = &mut self.st;
 
         loop {
-            let energy = obj.evaluate(x, f);
-            let s = kernels::pass_a(&layout, f, v, &mut partials);
+            fused.iter_mut().for_each(|c| c.filled = false);
+            let sums = FusedSums {
+                v,
+                chunk: layout.chunk,
+                block,
+            };
+            let (energy, s) = match obj.evaluate_fused(x, f, sums, &mut fused) {
+                Some(e) => {
+                    assert!(
+                        fused.iter().all(|c| c.filled),
+                        "Objective::evaluate_fused left chunks without their sums"
+                    );
+                    (e, kernels::merge(fused.iter().map(|c| c.sums)))
+                }
+                None => (
+                    obj.evaluate(x, f),
+                    kernels::pass_a(&layout, f, v, &mut partials),
+                ),
+            };
             if !energy.is_finite() {
                 return Err(FireError::NonFinite {
                     step: *steps,

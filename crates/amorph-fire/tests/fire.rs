@@ -13,8 +13,8 @@
 use std::ops::ControlFlow;
 
 use amorph_fire::{
-    AdaptiveDtMax, Fire, FireError, FireParams, FireReport, FireState, Objective, StepInfo,
-    minimize, minimize_with,
+    AdaptiveDtMax, ChunkSums, Fire, FireError, FireParams, FireReport, FireState, FusedSums,
+    Objective, StepInfo, minimize, minimize_with,
 };
 use proptest::prelude::*;
 
@@ -689,6 +689,103 @@ fn bitwise_identical_for_any_thread_count() {
         assert_eq!(rep.dt_final.to_bits(), rep2.dt_final.to_bits());
         assert_eq!(rep, rep2);
     }
+}
+
+/// [`QuarticField`] with FIRE's sums fused into its evaluation: chunk by chunk, last
+/// chunk first (the order an objective computes them in must not matter), or with one
+/// chunk left out (`skip`).
+struct FusedQuartic {
+    inner: QuarticField,
+    skip: Option<usize>,
+    fused_calls: u64,
+}
+
+impl Objective for FusedQuartic {
+    fn block(&self) -> usize {
+        2
+    }
+    fn evaluate(&mut self, x: &[f64], f: &mut [f64]) -> f64 {
+        self.inner.evaluate(x, f)
+    }
+    fn evaluate_fused(
+        &mut self,
+        x: &[f64],
+        f: &mut [f64],
+        sums: FusedSums<'_>,
+        out: &mut [ChunkSums],
+    ) -> Option<f64> {
+        self.fused_calls += 1;
+        let e = self.inner.evaluate(x, f);
+        let len = sums.chunk_len();
+        assert_eq!(out.len(), sums.n_chunks());
+        for c in (0..out.len()).rev().filter(|&c| Some(c) != self.skip) {
+            out[c] = sums.sums(c, &f[c * len..((c + 1) * len).min(f.len())]);
+        }
+        Some(e)
+    }
+}
+
+/// An objective that returns FIRE's sums with its forces runs bitwise the run of one
+/// that does not, on every path of the loop (uphill steps, capped moves), for 1 and 2
+/// threads; one that leaves a chunk out is stopped rather than run on stale sums.
+#[test]
+fn fused_sums_give_the_same_run_to_the_bit() {
+    let n = 40_002; // not a whole number of chunks: a short last one
+    let start: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1.5).collect();
+    let a: Vec<f64> = (0..n / 2)
+        .map(|k| 1.0 + (k as f64 * 0.11).cos().abs() * 50.0)
+        .collect();
+    let p = FireParams {
+        dt_start: 0.002,
+        dt_max: 0.02,
+        max_steps: 300,
+        max_displacement: Some(0.01),
+        ..FireParams::default()
+    };
+    let mut x_plain = start.clone();
+    let plain = minimize(&mut QuarticField { a: a.clone() }, &mut x_plain, &p).unwrap_err();
+    let plain = plain.report().unwrap().clone();
+    assert!(
+        plain.uphill_steps > 1 && plain.capped_moves > 0,
+        "{plain:?}"
+    );
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut obj = FusedQuartic {
+            inner: QuarticField { a: a.clone() },
+            skip: None,
+            fused_calls: 0,
+        };
+        let mut x = start.clone();
+        let r = pool.install(|| minimize(&mut obj, &mut x, &p)).unwrap_err();
+        assert_eq!(obj.fused_calls, plain.evaluations, "every evaluation fused");
+        assert!(
+            x.iter()
+                .zip(&x_plain)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{threads} threads: x differs"
+        );
+        assert_eq!(r.report().unwrap(), &plain, "{threads} threads");
+    }
+    let mut obj = FusedQuartic {
+        inner: QuarticField { a },
+        skip: Some(3),
+        fused_calls: 0,
+    };
+    let mut x = start;
+    let stopped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        minimize(&mut obj, &mut x, &p)
+    }));
+    let msg = stopped.expect_err("a chunk without sums must stop the run");
+    let msg = msg
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| msg.downcast_ref::<String>().cloned())
+        .unwrap_or_default();
+    assert!(msg.contains("without their sums"), "{msg}");
 }
 
 // ---------------------------------------------------------------- adaptive dt_max

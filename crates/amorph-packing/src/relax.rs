@@ -72,6 +72,25 @@ impl Objective for DiskObjective<'_> {
     fn curvature_bound(&mut self, x: &[f64]) -> Option<f64> {
         Some(self.ff.curvature_bound(bytemuck::cast_slice(x)))
     }
+    /// The force kernel's groups are FIRE's chunks, so FIRE's sums come out of the
+    /// force pass (bitwise the same run).
+    fn evaluate_fused(
+        &mut self,
+        x: &[f64],
+        forces: &mut [f64],
+        sums: amorph_fire::FusedSums<'_>,
+        out: &mut [amorph_fire::ChunkSums],
+    ) -> Option<f64> {
+        let t = self.ff.compute_grouped(
+            bytemuck::cast_slice(x),
+            bytemuck::cast_slice_mut(forces),
+            sums.chunk_len() / 2,
+            out,
+            &|g, f| sums.sums(g, bytemuck::cast_slice(f)),
+        )?;
+        self.last = t;
+        Some(t.energy)
+    }
 }
 
 /// Relax `cfg` in place with FIRE until F_max < `fire.f_tol`.
