@@ -307,15 +307,14 @@ impl ForceField {
     /// [`compute`](Self::compute), and `hook(g, forces of group g)` run once per group of
     /// `group` consecutive disks (the last one shorter) as soon as that group's forces are
     /// final, on the thread that finished them, its value put in `out[g]`: work on the
-    /// fresh forces (FIRE's reductions, [`amorph_fire`'s fused sums]) without another
-    /// parallel pass over memory. `out` must have one slot per group. The forces and totals are bitwise those of
-    /// [`compute`](Self::compute), for any `group` and thread count: every chunk of the
-    /// kernel is computed by the same code, each disk gets its central-disk and wall
-    /// terms after its pairs, and the totals sum the chunks and those terms in one fixed
-    /// order. Returns `None`, having done nothing, when `group` is not a positive
-    /// multiple of [`GROUP_QUANTUM`](Self::GROUP_QUANTUM) or `out` has the wrong length.
-    ///
-    /// [`amorph_fire`'s fused sums]: https://docs.rs/amorph-fire
+    /// fresh forces (FIRE's reduction, through amorph-fire's `Objective::evaluate_fused`)
+    /// without another parallel pass over memory. `out` must have one slot per group.
+    /// The forces and totals are bitwise those of [`compute`](Self::compute), for any
+    /// `group` and thread count: every chunk of the kernel is computed by the same code,
+    /// each disk gets its central-disk and wall terms after its pairs, and the totals sum
+    /// the chunks and those terms in one fixed order. Returns `None`, having done
+    /// nothing, when `group` is not a positive multiple of
+    /// [`GROUP_QUANTUM`](Self::GROUP_QUANTUM) or `out` has the wrong length.
     pub fn compute_grouped<T: Send>(
         &mut self,
         pos: &[DVec2],
