@@ -84,8 +84,7 @@ impl Objective for Disks<'_> {
     fn curvature_bound(&mut self, x: &[f64]) -> Option<f64> {
         Some(self.0.curvature_bound(bytemuck::cast_slice(x)))
     }
-    /// The force kernel's groups are FIRE's chunks, so FIRE's sums come out of the
-    /// force pass (bitwise the same run).
+    /// FIRE's sums in the force pass, as the packing's own objective takes them.
     fn evaluate_fused(
         &mut self,
         x: &[f64],
@@ -93,14 +92,7 @@ impl Objective for Disks<'_> {
         sums: amorph_fire::FusedSums<'_>,
         out: &mut [amorph_fire::ChunkSums],
     ) -> Option<f64> {
-        let t = self.0.compute_grouped(
-            bytemuck::cast_slice(x),
-            bytemuck::cast_slice_mut(forces),
-            sums.chunk_len() / 2,
-            out,
-            &|g, f| sums.sums(g, bytemuck::cast_slice(f)),
-        )?;
-        Some(t.energy)
+        amorph_packing::fused_disk_forces(self.0, x, forces, sums, out).map(|t| t.energy)
     }
 }
 

@@ -343,15 +343,16 @@ impl ForceField {
         // The kernel also measures how far disks moved since the list was built; if one
         // moved more than half the skin, the list may miss a contact: rebuild and redo.
         let lim = 0.25 * self.list.skin() * self.list.skin();
-        let mut m = self.region(pos, forces, group, out, hook);
-        if m > lim {
+        self.region(pos, forces, group, out, hook);
+        let mut sums = reduce_partials(&self.partials);
+        if sums.2 > lim {
             self.list.build(pos, &self.radius, self.r_in, self.r_out);
-            m = self.region(pos, forces, group, out, hook);
+            self.region(pos, forces, group, out, hook);
+            sums = reduce_partials(&self.partials);
         }
-        debug_assert!(m <= lim);
         // the totals in one fixed order: the chunks', then the central disk's and the
         // wall's terms in list order
-        let (energy, virial, _) = reduce_partials(&self.partials);
+        let (energy, virial, _) = sums;
         let mut t = Totals {
             energy,
             virial,
@@ -377,8 +378,7 @@ impl ForceField {
     /// cuts every buffer at group boundaries, so nothing is allocated): each group's
     /// kernel chunks (nested, so rayon balances chunks, not groups), then its disks'
     /// central-disk and wall terms (into `inner_terms`/`wall_terms`), then the hook.
-    /// Fills `partials` with the chunks' (energy, virial, max squared move); returns the
-    /// largest move.
+    /// Fills `partials` with the chunks' (energy, virial, max squared move).
     fn region<T: Send>(
         &mut self,
         pos: &[DVec2],
@@ -386,7 +386,7 @@ impl ForceField {
         group: usize,
         out: &mut [T],
         hook: &(dyn Fn(usize, &[DVec2]) -> T + Sync),
-    ) -> f64 {
+    ) {
         let ForceField {
             params,
             radius,
@@ -424,7 +424,6 @@ impl ForceField {
                 out,
             },
         );
-        partials.iter().fold(0.0f64, |m, p| m.max(p.2))
     }
 
     /// [`compute`](Self::compute) on flat coordinate slices `[x0, y0, x1, y1, ...]`.

@@ -644,9 +644,9 @@ impl Objective for QuarticField {
     }
 }
 
-#[test]
-fn bitwise_identical_for_any_thread_count() {
-    let n = 40_000; // ≈ 10 chunks: the parallel path is taken
+/// A start and stiffnesses for [`QuarticField`] with `n` coordinates, and FIRE parameters
+/// whose 300 steps go through uphill steps and capped moves.
+fn quartic_run(n: usize) -> (Vec<f64>, Vec<f64>, FireParams) {
     let start: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1.5).collect();
     let a: Vec<f64> = (0..n / 2)
         .map(|k| 1.0 + (k as f64 * 0.11).cos().abs() * 50.0)
@@ -658,6 +658,13 @@ fn bitwise_identical_for_any_thread_count() {
         max_displacement: Some(0.01),
         ..FireParams::default()
     };
+    (start, a, p)
+}
+
+#[test]
+fn bitwise_identical_for_any_thread_count() {
+    let n = 40_000; // ≈ 10 chunks: the parallel path is taken
+    let (start, a, p) = quartic_run(n);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -731,17 +738,7 @@ impl Objective for FusedQuartic {
 #[test]
 fn fused_sums_give_the_same_run_to_the_bit() {
     let n = 40_002; // not a whole number of chunks: a short last one
-    let start: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1.5).collect();
-    let a: Vec<f64> = (0..n / 2)
-        .map(|k| 1.0 + (k as f64 * 0.11).cos().abs() * 50.0)
-        .collect();
-    let p = FireParams {
-        dt_start: 0.002,
-        dt_max: 0.02,
-        max_steps: 300,
-        max_displacement: Some(0.01),
-        ..FireParams::default()
-    };
+    let (start, a, p) = quartic_run(n);
     let mut x_plain = start.clone();
     let plain = minimize(&mut QuarticField { a: a.clone() }, &mut x_plain, &p).unwrap_err();
     let plain = plain.report().unwrap().clone();

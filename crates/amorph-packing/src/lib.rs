@@ -46,7 +46,7 @@ pub use dynamics::{
 };
 pub use enthalpy::{MAX_ROUNDS, enthalpy};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};
-pub use relax::{FireSnapshot, Progress, RelaxReport, relax, relax_with};
+pub use relax::{FireSnapshot, Progress, RelaxReport, fused_disk_forces, relax, relax_with};
 pub use search::{
     Anneal, AnnealStep, BYTES_PER_DISK, MAX_DISKS, MAX_PRESSURE_PER_KN, PackParams, PackSnapshot,
     PackStore, Packing, PressureSearch, PressureStep, Route, Target, bidisperse_disk_area,

@@ -55,6 +55,26 @@ impl RelaxReport {
     }
 }
 
+/// The disks' forces on flat coordinates with FIRE's per-chunk sums taken in the same
+/// pass, for an [`Objective::evaluate_fused`] over disks: the force kernel's groups are
+/// FIRE's chunks (a run is bitwise the unfused one). `None` when FIRE's chunk is no
+/// whole number of the kernel's groups (FIRE then reduces by itself).
+pub fn fused_disk_forces(
+    ff: &mut ForceField,
+    x: &[f64],
+    forces: &mut [f64],
+    sums: amorph_fire::FusedSums<'_>,
+    out: &mut [amorph_fire::ChunkSums],
+) -> Option<Totals> {
+    ff.compute_grouped(
+        bytemuck::cast_slice(x),
+        bytemuck::cast_slice_mut(forces),
+        sums.chunk_len() / 2,
+        out,
+        &|g, f| sums.sums(g, bytemuck::cast_slice(f)),
+    )
+}
+
 /// The disk system as a minimisation objective over flat coordinates.
 pub(crate) struct DiskObjective<'a> {
     pub(crate) ff: &'a mut ForceField,
@@ -72,8 +92,6 @@ impl Objective for DiskObjective<'_> {
     fn curvature_bound(&mut self, x: &[f64]) -> Option<f64> {
         Some(self.ff.curvature_bound(bytemuck::cast_slice(x)))
     }
-    /// The force kernel's groups are FIRE's chunks, so FIRE's sums come out of the
-    /// force pass (bitwise the same run).
     fn evaluate_fused(
         &mut self,
         x: &[f64],
@@ -81,15 +99,8 @@ impl Objective for DiskObjective<'_> {
         sums: amorph_fire::FusedSums<'_>,
         out: &mut [amorph_fire::ChunkSums],
     ) -> Option<f64> {
-        let t = self.ff.compute_grouped(
-            bytemuck::cast_slice(x),
-            bytemuck::cast_slice_mut(forces),
-            sums.chunk_len() / 2,
-            out,
-            &|g, f| sums.sums(g, bytemuck::cast_slice(f)),
-        )?;
-        self.last = t;
-        Some(t.energy)
+        self.last = fused_disk_forces(self.ff, x, forces, sums, out)?;
+        Some(self.last.energy)
     }
 }
 
