@@ -8,6 +8,8 @@
 //!    F_max < 1e-6: FIRE steps, force evaluations, wall time.
 //! 3. With `--dem`: the damped dynamics' step (contact-damped and viscous) against a FIRE
 //!    step on the packings of 1, back to back.
+//! 4. With `--enthalpy`: the preparation's enthalpy minimisation step (sums in the force
+//!    pass, and FIRE's own pass) against a FIRE step on the packings of 1, back to back.
 
 use std::time::Instant;
 
@@ -43,6 +45,11 @@ pub struct BenchArgs {
     /// steps) against a FIRE step on the same packings, back to back.
     #[arg(long)]
     dem: bool,
+    /// Also time the preparation's enthalpy minimisation (the wall radius a degree of
+    /// freedom): its FIRE step with FIRE's sums in the force pass (the preparation's
+    /// path) and with FIRE's own pass, against the fixed-wall FIRE step, back to back.
+    #[arg(long)]
+    enthalpy: bool,
     /// N of the relaxation from random (and of the LAMMPS comparison).
     #[arg(long, default_value_t = 10_000)]
     relax_n: usize,
@@ -250,6 +257,63 @@ fn dem_table(args: &BenchArgs, contact: ContactParams, kernel: Kernel) -> anyhow
     Ok(())
 }
 
+/// µs per disk-step of `steps` steps of the preparation's enthalpy minimisation
+/// (`amorph_packing::enthalpy_steps`) on `cfg`, its enthalpy pressure half the packing's
+/// virial pressure, so the wall moves out and every disk with it.
+fn per_step_enthalpy(
+    cfg: &Config,
+    threads: usize,
+    steps: u64,
+    contact: ContactParams,
+    fused: bool,
+) -> anyhow::Result<f64> {
+    let (obs, _) = amorph_contact::observe(cfg, contact)?;
+    us_per_disk_step(cfg, threads, steps, |c| {
+        let fire = FireParams {
+            f_tol: 0.0,
+            max_steps: steps,
+            ..FireParams::default()
+        };
+        let t0 = Instant::now();
+        let (rep, _) =
+            amorph_packing::enthalpy_steps(&c, contact, &fire, 0.5 * obs.pressure, fused)?;
+        anyhow::ensure!(
+            rep.steps == steps,
+            "the enthalpy run stopped after {} steps",
+            rep.steps
+        );
+        Ok(t0.elapsed().as_secs_f64())
+    })
+}
+
+/// The preparation's enthalpy step, fused and not, against the fixed-wall FIRE step.
+fn enthalpy_table(args: &BenchArgs, contact: ContactParams, kernel: Kernel) -> anyhow::Result<()> {
+    println!(
+        "\nThe preparation's enthalpy minimisation against a fixed-wall FIRE step (µs per disk-step)"
+    );
+    println!(
+        "| N | threads | FIRE | enthalpy, sums in the force pass | enthalpy, FIRE's own pass | fused / FIRE | fused / own pass |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for cfg in packings(args)? {
+        let n = cfg.n();
+        for threads in [1, 2] {
+            let fire = per_step(&cfg, threads, args.steps, contact, kernel)?;
+            // A B B A, each the mean of its two, so that neither gains from running first
+            let mut plain = per_step_enthalpy(&cfg, threads, args.steps, contact, false)?;
+            let mut fused = per_step_enthalpy(&cfg, threads, args.steps, contact, true)?;
+            fused = 0.5 * (fused + per_step_enthalpy(&cfg, threads, args.steps, contact, true)?);
+            plain = 0.5 * (plain + per_step_enthalpy(&cfg, threads, args.steps, contact, false)?);
+            println!(
+                "| {n} | {threads} | {fire:.4} | {fused:.4} | {plain:.4} | {:.2} | {:.2} |",
+                fused / fire,
+                fused / plain
+            );
+        }
+    }
+    Ok(())
+}
+
 /// The benchmark's sizes and step count, checked before any measurement: `--n 0` used to
 /// print the table's header, then fail inside the packing with an annulus message.
 fn check_args(args: &BenchArgs) -> anyhow::Result<()> {
@@ -292,6 +356,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     }
     if args.dem {
         dem_table(args, contact, kernel)?;
+    }
+    if args.enthalpy {
+        enthalpy_table(args, contact, kernel)?;
     }
     if !args.no_relax {
         let n = args.relax_n;

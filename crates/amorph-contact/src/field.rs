@@ -309,6 +309,10 @@ impl ForceField {
     /// final, on the thread that finished them, its value put in `out[g]`: work on the
     /// fresh forces (FIRE's reduction, through amorph-fire's `Objective::evaluate_fused`)
     /// without another parallel pass over memory. `out` must have one slot per group.
+    /// The hook may rewrite its group's forces (the enthalpy minimisation of
+    /// amorph-packing scales them): nothing after it reads them, and when the list has
+    /// to be rebuilt within the call every force is computed afresh and every hook runs
+    /// again.
     /// The forces and totals are bitwise those of [`compute`](Self::compute), for any
     /// `group` and thread count: every chunk of the kernel is computed by the same code,
     /// each disk gets its central-disk and wall terms after its pairs, and the totals sum
@@ -321,7 +325,7 @@ impl ForceField {
         forces: &mut [DVec2],
         group: usize,
         out: &mut [T],
-        hook: &(dyn Fn(usize, &[DVec2]) -> T + Sync),
+        hook: &(dyn Fn(usize, &mut [DVec2]) -> T + Sync),
     ) -> Option<Totals> {
         assert_eq!(
             pos.len(),
@@ -385,7 +389,7 @@ impl ForceField {
         forces: &mut [DVec2],
         group: usize,
         out: &mut [T],
-        hook: &(dyn Fn(usize, &[DVec2]) -> T + Sync),
+        hook: &(dyn Fn(usize, &mut [DVec2]) -> T + Sync),
     ) {
         let ForceField {
             params,
@@ -622,7 +626,7 @@ struct Region<'a, T> {
     r_in: f64,
     r_out: f64,
     group: usize,
-    hook: &'a (dyn Fn(usize, &[DVec2]) -> T + Sync),
+    hook: &'a (dyn Fn(usize, &mut [DVec2]) -> T + Sync),
 }
 
 /// The buffers of a run of whole groups, from the group `first` on: its disks' forces,

@@ -47,7 +47,7 @@ use std::f64::consts::PI;
 use std::time::Instant;
 
 use amorph_contact::{Config, ContactParams, DVec2, ForceField, Totals};
-use amorph_fire::{Fire, FireState, Objective};
+use amorph_fire::{Fire, FireParams, FireReport, FireState, Objective};
 use rayon::prelude::*;
 
 use crate::PackingError;
@@ -102,6 +102,58 @@ impl Objective for EnthalpyObjective<'_> {
         fl[0] = -(t.de_dr_out_affine(l) + 2.0 * PI * self.p_h * l);
         fl[1] = 0.0;
         t.energy + self.p_h * PI * (l * l - self.r_in * self.r_in)
+    }
+    /// [`evaluate`](Self::evaluate) with FIRE's sums in the force pass, bitwise the same:
+    /// the kernel writes the disks' forces straight into FIRE's vector and each group's
+    /// hook scales them by L/L₀ (the same multiplication) and takes its chunk's sums. The
+    /// chunk that holds the wall's block (after the last disk) is summed once that block,
+    /// which needs the totals, is written.
+    fn evaluate_fused(
+        &mut self,
+        y: &[f64],
+        forces: &mut [f64],
+        sums: amorph_fire::FusedSums<'_>,
+        out: &mut [amorph_fire::ChunkSums],
+    ) -> Option<f64> {
+        let n = self.n();
+        let chunk = sums.chunk_len();
+        let group = chunk / 2;
+        if chunk % 2 != 0 || group % ForceField::GROUP_QUANTUM != 0 {
+            return None;
+        }
+        let groups = n.div_ceil(group);
+        // the chunk of coordinate 2n (the wall's u), and whether disks share it
+        let wall_chunk = 2 * n / chunk;
+        let shared = wall_chunk < groups;
+        let l = self.r_out0 + y[2 * n];
+        let lam = l / self.r_out0;
+        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
+        self.x
+            .par_iter_mut()
+            .with_min_len(PAR_MIN)
+            .zip(s.par_iter())
+            .for_each(|(x, s)| *x = *s * lam);
+        self.ff.move_wall(l);
+        let (fs, fl) = forces.split_at_mut(2 * n);
+        let t = self.ff.compute_grouped(
+            &self.x,
+            bytemuck::cast_slice_mut(fs),
+            group,
+            &mut out[..groups],
+            &|g, f| {
+                f.iter_mut().for_each(|a| *a *= lam);
+                if shared && g == wall_chunk {
+                    amorph_fire::ChunkSums::default()
+                } else {
+                    sums.sums(g, bytemuck::cast_slice(f))
+                }
+            },
+        )?;
+        fl[0] = -(t.de_dr_out_affine(l) + 2.0 * PI * self.p_h * l);
+        fl[1] = 0.0;
+        let lo = wall_chunk * chunk;
+        out[wall_chunk] = sums.sums(wall_chunk, &forces[lo..]);
+        Some(t.energy + self.p_h * PI * (l * l - self.r_in * self.r_in))
     }
     /// The disks' bound in the reduced coordinates (their Hessian is (L/L₀)² that of
     /// the positions). The wall's coordinate u is not in it: its stiffness is of the
@@ -328,6 +380,64 @@ pub(crate) fn enthalpy_search(
     })
 }
 
+/// The objective without its fused evaluation: FIRE reduces by itself.
+struct Plain<'a, 'b>(&'a mut EnthalpyObjective<'b>);
+
+impl Objective for Plain<'_, '_> {
+    fn block(&self) -> usize {
+        self.0.block()
+    }
+    fn evaluate(&mut self, y: &[f64], forces: &mut [f64]) -> f64 {
+        self.0.evaluate(y, forces)
+    }
+    fn curvature_bound(&mut self, y: &[f64]) -> Option<f64> {
+        self.0.curvature_bound(y)
+    }
+}
+
+/// For the benchmark harness (`cargo xtask bench --enthalpy`) and the tests: FIRE's
+/// enthalpy minimisation of the preparation from `cfg` at the enthalpy pressure `p_h`,
+/// for at most `fire.max_steps` steps, with FIRE's sums taken inside the force pass (`fused`,
+/// the preparation's own path) or by FIRE's separate pass. Returns FIRE's report (converged
+/// or not) and the final coordinates `[s_0x, s_0y, …, u, 0]` (reduced positions, then the
+/// wall's displacement u = r_out − cfg.r_out).
+pub fn enthalpy_steps(
+    cfg: &Config,
+    contact: ContactParams,
+    fire: &FireParams,
+    p_h: f64,
+    fused: bool,
+) -> Result<(FireReport, Vec<f64>), PackingError> {
+    let n = cfg.n();
+    let mut ff = ForceField::new(cfg, contact)?;
+    let mut obj = EnthalpyObjective {
+        ff: &mut ff,
+        r_in: cfg.r_in,
+        r_out0: cfg.r_out,
+        p_h,
+        x: vec![DVec2::ZERO; n],
+        f: vec![DVec2::ZERO; n],
+    };
+    let mut y: Vec<f64> = Vec::with_capacity(2 * n + 2);
+    y.extend_from_slice(bytemuck::cast_slice(&cfg.pos));
+    y.extend_from_slice(&[0.0, 0.0]);
+    let mut run = Fire::new(fire, 2 * n + 2);
+    let go = |_: &amorph_fire::StepInfo| std::ops::ControlFlow::Continue(());
+    let rep = if fused {
+        run.run(&mut obj, &mut y, go)
+    } else {
+        run.run(&mut Plain(&mut obj), &mut y, go)
+    };
+    match rep {
+        Ok(r) => Ok((r, y)),
+        Err(amorph_fire::FireError::NotConverged { report, .. }) => Ok((*report, y)),
+        Err(error) => Err(PackingError::Relax {
+            stage: "enthalpy".into(),
+            error,
+        }),
+    }
+}
+
 /// The round of a snapshot's stage name, and whether it is the fixed-r_out relaxation.
 fn parse_stage(stage: &str) -> Option<(usize, bool)> {
     let rest = stage.strip_prefix("enthalpy ")?;
@@ -341,7 +451,79 @@ fn parse_stage(stage: &str) -> Option<(usize, bool)> {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_stage;
+    use super::{enthalpy_steps, parse_stage};
+    use amorph_contact::{Config, ContactParams, DVec2};
+    use amorph_fire::{AdaptiveDtMax, FireParams};
+    use rand::{Rng, SeedableRng};
+
+    /// `n` bidisperse disks placed at random (overlaps allowed) in an annulus at Φ ≈ 0.9.
+    fn start(n: usize, seed: u64) -> Config {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let radius: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 0.5 } else { 0.7 }).collect();
+        let area: f64 = radius.iter().map(|r| std::f64::consts::PI * r * r).sum();
+        let r_in = 2.0;
+        let r_out = (area / (0.9 * std::f64::consts::PI) + r_in * r_in).sqrt();
+        let pos = radius
+            .iter()
+            .map(|r| {
+                let rho = rng
+                    .random_range((r_in + r).powi(2)..(r_out - r).powi(2))
+                    .sqrt();
+                let th: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                DVec2::new(rho * th.cos(), rho * th.sin())
+            })
+            .collect();
+        Config::new(pos, radius, r_in, r_out).unwrap()
+    }
+
+    /// `enthalpy_steps` on `threads` threads: the report and the bits of the final
+    /// coordinates.
+    fn run(cfg: &Config, fire: &FireParams, fused: bool, threads: usize) -> (String, Vec<u64>) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (rep, y) = pool
+            .install(|| enthalpy_steps(cfg, ContactParams::default(), fire, 0.3, fused))
+            .unwrap();
+        assert!(rep.steps > 0 && y[2 * cfg.n()] != 0.0, "the wall moved");
+        (format!("{rep:?}"), y.iter().map(|v| v.to_bits()).collect())
+    }
+
+    /// The fused evaluation (forces scaled and FIRE's sums taken inside the force pass)
+    /// runs bitwise the unfused one, for 1 and 2 threads, with and without the adaptive
+    /// step, whether the wall's block shares a chunk with disks (n = 3000), ends a full
+    /// chunk (2047) or is alone in its chunk (4096). It fails if the wall's chunk is
+    /// summed before its block is written, or a chunk's forces are summed unscaled.
+    #[test]
+    fn fused_enthalpy_evaluation_is_the_plain_one_to_the_bit() {
+        for n in [3000, 2047, 4096] {
+            let cfg = start(n, n as u64);
+            for adaptive in [false, true] {
+                let fire = FireParams {
+                    max_steps: 300,
+                    f_tol: 1e-12,
+                    adaptive_dt_max: adaptive.then(|| AdaptiveDtMax {
+                        every: 7,
+                        ..AdaptiveDtMax::with_fraction(0.9)
+                    }),
+                    ..FireParams::default()
+                };
+                let plain = run(&cfg, &fire, false, 1);
+                for threads in [1, 2] {
+                    let fused = run(&cfg, &fire, true, threads);
+                    assert_eq!(
+                        fused.0, plain.0,
+                        "n = {n}, {threads} threads, adaptive {adaptive}"
+                    );
+                    assert!(
+                        fused.1 == plain.1,
+                        "n = {n}, {threads} threads, adaptive {adaptive}: coordinates differ"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn snapshot_stages_name_their_round_and_part() {

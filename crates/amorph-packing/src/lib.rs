@@ -44,7 +44,7 @@ pub use dynamics::{
     DemRelax, Dynamics, Handoff, LbfgsRelax, SnapshotStore, relax_dynamics,
     relax_dynamics_resumable,
 };
-pub use enthalpy::{MAX_ROUNDS, enthalpy};
+pub use enthalpy::{MAX_ROUNDS, enthalpy, enthalpy_steps};
 pub use order::{ORDER_THRESHOLD, spatially_ordered};
 pub use relax::{FireSnapshot, Progress, RelaxReport, fused_disk_forces, relax, relax_with};
 pub use search::{
