@@ -75,13 +75,10 @@ impl EnthalpyObjective<'_> {
     fn n(&self) -> usize {
         self.x.len()
     }
-}
 
-impl Objective for EnthalpyObjective<'_> {
-    fn block(&self) -> usize {
-        2
-    }
-    fn evaluate(&mut self, y: &[f64], forces: &mut [f64]) -> f64 {
+    /// The disks at `y`'s reduced positions scaled to its wall radius, the wall moved
+    /// there: returns (L, L/L₀).
+    fn place(&mut self, y: &[f64]) -> (f64, f64) {
         let n = self.n();
         let l = self.r_out0 + y[2 * n];
         let lam = l / self.r_out0;
@@ -92,6 +89,25 @@ impl Objective for EnthalpyObjective<'_> {
             .zip(s.par_iter())
             .for_each(|(x, s)| *x = *s * lam);
         self.ff.move_wall(l);
+        (l, lam)
+    }
+
+    /// The wall's block of the forces (`fl`: −∂H/∂L and 0) from the totals at wall radius
+    /// `l`; returns the enthalpy H.
+    fn wall_block(&self, t: &Totals, l: f64, fl: &mut [f64]) -> f64 {
+        fl[0] = -(t.de_dr_out_affine(l) + 2.0 * PI * self.p_h * l);
+        fl[1] = 0.0;
+        t.energy + self.p_h * PI * (l * l - self.r_in * self.r_in)
+    }
+}
+
+impl Objective for EnthalpyObjective<'_> {
+    fn block(&self) -> usize {
+        2
+    }
+    fn evaluate(&mut self, y: &[f64], forces: &mut [f64]) -> f64 {
+        let n = self.n();
+        let (l, lam) = self.place(y);
         let t = self.ff.compute(&self.x, &mut self.f);
         let (fs, fl) = forces.split_at_mut(2 * n);
         let fs: &mut [DVec2] = bytemuck::cast_slice_mut(fs);
@@ -99,9 +115,7 @@ impl Objective for EnthalpyObjective<'_> {
             .with_min_len(PAR_MIN)
             .zip(self.f.par_iter())
             .for_each(|(a, f)| *a = *f * lam);
-        fl[0] = -(t.de_dr_out_affine(l) + 2.0 * PI * self.p_h * l);
-        fl[1] = 0.0;
-        t.energy + self.p_h * PI * (l * l - self.r_in * self.r_in)
+        self.wall_block(&t, l, fl)
     }
     /// [`evaluate`](Self::evaluate) with FIRE's sums in the force pass, bitwise the same:
     /// the kernel writes the disks' forces straight into FIRE's vector and each group's
@@ -125,15 +139,7 @@ impl Objective for EnthalpyObjective<'_> {
         // the chunk of coordinate 2n (the wall's u), and whether disks share it
         let wall_chunk = 2 * n / chunk;
         let shared = wall_chunk < groups;
-        let l = self.r_out0 + y[2 * n];
-        let lam = l / self.r_out0;
-        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
-        self.x
-            .par_iter_mut()
-            .with_min_len(PAR_MIN)
-            .zip(s.par_iter())
-            .for_each(|(x, s)| *x = *s * lam);
-        self.ff.move_wall(l);
+        let (l, lam) = self.place(y);
         let (fs, fl) = forces.split_at_mut(2 * n);
         let t = self.ff.compute_grouped(
             &self.x,
@@ -149,11 +155,10 @@ impl Objective for EnthalpyObjective<'_> {
                 }
             },
         )?;
-        fl[0] = -(t.de_dr_out_affine(l) + 2.0 * PI * self.p_h * l);
-        fl[1] = 0.0;
+        let h = self.wall_block(&t, l, fl);
         let lo = wall_chunk * chunk;
         out[wall_chunk] = sums.sums(wall_chunk, &forces[lo..]);
-        Some(t.energy + self.p_h * PI * (l * l - self.r_in * self.r_in))
+        Some(h)
     }
     /// The disks' bound in the reduced coordinates (their Hessian is (L/L₀)² that of
     /// the positions). The wall's coordinate u is not in it: its stiffness is of the
