@@ -14,6 +14,7 @@ use crate::TOOL_VERSION;
 use crate::atomic::{read_bytes, write_atomic, write_output};
 use crate::check::{DiskNames, check_config, check_velocities};
 use crate::error::IoError;
+use crate::scan::Entry;
 
 /// The `magic` string of an amorph configuration file.
 pub const CONFIG_MAGIC: &str = "amorph-config";
@@ -47,7 +48,82 @@ const TRAILER_LEN: usize = TRAILER_HEAD.len() + 4;
 /// Encode `value` (which must serialise to a map) as CBOR with a checksum entry appended
 /// as the map's last entry: `"crc32"` → 4 bytes, the CRC-32 of every byte of the file
 /// before those 4. Deterministic for a given value.
+///
+/// The value is encoded straight into bytes, whose map head is then rewritten to count
+/// the one more entry: the same bytes as building the map as a `ciborium::Value` and
+/// encoding that (kept for a map of unknown length, and as the reference of the tests),
+/// without the tree's memory, about seven times that of the numbers it holds.
 pub fn encode_cbor_checked<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, IoError> {
+    let mut buf = to_cbor_bytes(value)?;
+    let not_map =
+        || IoError::Encode("only a value that serialises to a map can carry a checksum".into());
+    let Some(head) = map_head(&buf) else {
+        return Err(not_map());
+    };
+    let Some((count, head_len)) = head else {
+        // a map of unknown length (e.g. `#[serde(flatten)]`): the tree gives it a length
+        return encode_cbor_checked_via_value(value);
+    };
+    let entries = crate::scan::top_level(&buf)
+        .map_err(|d| IoError::Encode(format!("ciborium wrote invalid CBOR: {d}")))?
+        .ok_or_else(not_map)?;
+    if entries
+        .iter()
+        .any(|e| e.key.as_deref() == Some(CHECKSUM_KEY))
+    {
+        return Err(duplicate_checksum_key());
+    }
+    let mut new_head = Vec::with_capacity(9);
+    ciborium_ll::Encoder::from(&mut new_head)
+        .push(ciborium_ll::Header::Map(Some(count + 1)))
+        .map_err(|e| IoError::Encode(e.to_string()))?;
+    if new_head.len() == head_len {
+        buf[..head_len].copy_from_slice(&new_head);
+    } else {
+        buf.splice(..head_len, new_head);
+    }
+    buf.reserve_exact(TRAILER_LEN);
+    buf.extend_from_slice(&TRAILER_HEAD);
+    let crc = crc32fast::hash(&buf);
+    buf.extend_from_slice(&crc.to_be_bytes());
+    Ok(buf)
+}
+
+fn duplicate_checksum_key() -> IoError {
+    IoError::Encode(format!(
+        "the value already has a {CHECKSUM_KEY:?} field, the name of the checksum entry"
+    ))
+}
+
+/// The head of encoded CBOR when it is a map: `Some((entries, head length))` for a map
+/// of known length, `Some(None)` for one of unknown length; `None` when it is no map.
+fn map_head(buf: &[u8]) -> Option<Option<(usize, usize)>> {
+    let b0 = *buf.first()?;
+    if b0 >> 5 != 5 {
+        return None;
+    }
+    let arg = |k: usize| -> Option<usize> {
+        let bytes = buf.get(1..1 + k)?;
+        let v = bytes.iter().fold(0u64, |a, &b| (a << 8) | u64::from(b));
+        usize::try_from(v).ok()
+    };
+    Some(match b0 & 0x1f {
+        a @ 0..=23 => Some((usize::from(a), 1)),
+        24 => Some((arg(1)?, 2)),
+        25 => Some((arg(2)?, 3)),
+        26 => Some((arg(4)?, 5)),
+        27 => Some((arg(8)?, 9)),
+        31 => None,
+        _ => return None,
+    })
+}
+
+/// [`encode_cbor_checked`] through a `ciborium::Value` tree: the map's entries with the
+/// checksum entry pushed, encoded. The reference the direct encoding must equal byte for
+/// byte (`direct_encoding_is_the_value_trees` in the tests), and the path for a map of
+/// unknown length.
+#[doc(hidden)]
+pub fn encode_cbor_checked_via_value<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, IoError> {
     let v = Value::serialized(value).map_err(|e| IoError::Encode(e.to_string()))?;
     let Value::Map(mut entries) = v else {
         return Err(IoError::Encode(
@@ -55,9 +131,7 @@ pub fn encode_cbor_checked<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, 
         ));
     };
     if entries.iter().any(|(k, _)| is_checksum_key(k)) {
-        return Err(IoError::Encode(format!(
-            "the value already has a {CHECKSUM_KEY:?} field, the name of the checksum entry"
-        )));
+        return Err(duplicate_checksum_key());
     }
     entries.push((Value::Text(CHECKSUM_KEY.into()), Value::Bytes(vec![0; 4])));
     let mut buf = to_cbor_bytes(&Value::Map(entries))?;
@@ -97,21 +171,24 @@ fn raw_checksum_ok(bytes: &[u8], path: &Path) -> Result<bool, IoError> {
     Ok(true)
 }
 
-/// After decoding: the checksum entry, when the raw check found one, must be the last
-/// entry of the top-level map; without one, the file must be a legacy file (written before
-/// checksums) whose every top-level field is a field of `T`, so that a damaged checksum
-/// key cannot pass a file off as a legacy one.
+/// After the syntax pass: the checksum entry, when the raw check found one, must be the
+/// last entry of the top-level map; without one, the file must be a legacy file (written
+/// before checksums) whose every top-level field is a field of `T`, so that a damaged
+/// checksum key cannot pass a file off as a legacy one.
 fn check_checksum_entry<T: DeserializeOwned>(
-    entries: &[(Value, Value)],
+    entries: &[Entry],
+    bytes: &[u8],
     raw_ok: bool,
     path: &Path,
 ) -> Result<(), IoError> {
-    let position = entries.iter().position(|(k, _)| is_checksum_key(k));
+    let position = entries
+        .iter()
+        .position(|e| e.key.as_deref() == Some(CHECKSUM_KEY));
     if raw_ok {
+        // its value is the last 5 bytes: the head of 4 bytes (0x44) and the CRC
+        let n = bytes.len();
         return match (position, entries.last()) {
-            (Some(p), Some((_, Value::Bytes(b)))) if p + 1 == entries.len() && b.len() == 4 => {
-                Ok(())
-            }
+            (Some(p), Some(last)) if p + 1 == entries.len() && last.value == (n - 5..n) => Ok(()),
             _ => Err(damaged(
                 path,
                 "the checksum is not the last entry of the top-level map".into(),
@@ -124,10 +201,12 @@ fn check_checksum_entry<T: DeserializeOwned>(
     let Some(fields) = struct_fields::<T>() else {
         return Err(damaged(path, "it has no checksum".into()));
     };
-    for (k, _) in entries {
-        match k {
-            Value::Text(t) if fields.contains(&t.as_str()) => {}
+    for e in entries {
+        match &e.key {
+            Some(t) if fields.contains(&t.as_str()) => {}
             _ => {
+                let k: Value =
+                    ciborium::from_reader(&bytes[e.key_bytes.clone()]).unwrap_or(Value::Null);
                 return Err(damaged(
                     path,
                     format!(
@@ -170,37 +249,41 @@ fn struct_fields<T: DeserializeOwned>() -> Option<&'static [&'static str]> {
     fields
 }
 
-fn decode_error(path: &Path, e: ciborium::de::Error<std::io::Error>) -> IoError {
-    use ciborium::de::Error as E;
-    let detail = match e {
-        E::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
-            "the data ends in the middle of a value: truncated".to_string()
-        }
-        E::Io(io) => io.to_string(),
-        E::Syntax(off) => format!("invalid CBOR syntax at byte {off}"),
-        E::Semantic(off, msg) => match off {
-            Some(off) => format!("{msg} at byte {off}"),
-            None => msg,
-        },
-        E::RecursionLimitExceeded => "nesting too deep".to_string(),
-    };
-    IoError::Corrupt {
+/// The syntax pass over `bytes` ([`crate::scan::top_level`]): a file that is not one
+/// well-formed CBOR item is [`IoError::Corrupt`].
+fn syntax(bytes: &[u8], path: &Path) -> Result<Option<Vec<Entry>>, IoError> {
+    crate::scan::top_level(bytes).map_err(|detail| IoError::Corrupt {
         path: path.to_path_buf(),
         detail,
-    }
+    })
 }
 
-/// Decode exactly one CBOR value from `bytes` (trailing bytes are an error).
-fn decode_value<T: DeserializeOwned>(bytes: &[u8], path: &Path) -> Result<T, IoError> {
-    let mut rest = bytes;
-    let v: T = ciborium::from_reader(&mut rest).map_err(|e| decode_error(path, e))?;
-    if !rest.is_empty() {
-        return Err(IoError::Corrupt {
+/// Deserialise `T` straight from `bytes`, which passed [`syntax`]: a value of the wrong
+/// shape is [`IoError::Malformed`] (of `kind`).
+fn shape<T: DeserializeOwned>(bytes: &[u8], path: &Path, kind: String) -> Result<T, IoError> {
+    use ciborium::de::Error as E;
+    ciborium::from_reader(bytes).map_err(|e| match e {
+        E::Semantic(off, msg) => IoError::Malformed {
             path: path.to_path_buf(),
-            detail: format!("{} unexpected bytes after the end of the data", rest.len()),
-        });
-    }
-    Ok(v)
+            kind,
+            detail: match off {
+                Some(off) => format!("{msg} at byte {off}"),
+                None => msg,
+            },
+        },
+        E::Io(io) => IoError::Corrupt {
+            path: path.to_path_buf(),
+            detail: io.to_string(),
+        },
+        E::Syntax(off) => IoError::Corrupt {
+            path: path.to_path_buf(),
+            detail: format!("invalid CBOR syntax at byte {off}"),
+        },
+        E::RecursionLimitExceeded => IoError::Corrupt {
+            path: path.to_path_buf(),
+            detail: "nesting too deep".to_string(),
+        },
+    })
 }
 
 /// Read a CBOR file into `T`, verifying its checksum (see the crate docs for files without
@@ -215,15 +298,10 @@ pub fn read_cbor<T: DeserializeOwned>(path: &Path) -> Result<T, IoError> {
         });
     }
     let raw_ok = raw_checksum_ok(&bytes, path)?;
-    let value: Value = decode_value(&bytes, path)?;
-    if let Value::Map(entries) = &value {
-        check_checksum_entry::<T>(entries, raw_ok, path)?;
+    if let Some(entries) = syntax(&bytes, path)? {
+        check_checksum_entry::<T>(&entries, &bytes, raw_ok, path)?;
     }
-    value.deserialized().map_err(|e| IoError::Malformed {
-        path: path.to_path_buf(),
-        kind: std::any::type_name::<T>().to_string(),
-        detail: e.to_string(),
-    })
+    shape(&bytes, path, std::any::type_name::<T>().to_string())
 }
 
 /// Decode CBOR `bytes` whose top-level map carries a `magic` = `kind` and a
@@ -243,29 +321,29 @@ pub fn decode_cbor_versioned<T: DeserializeOwned>(
         });
     }
     let raw_ok = raw_checksum_ok(bytes, path)?;
-    let value: Value = decode_value(bytes, path)?;
     let not_ours = |found: String| IoError::NotAmorph {
         path: path.to_path_buf(),
         expected: kind.to_string(),
         found,
     };
-    let Value::Map(entries) = &value else {
+    let Some(entries) = syntax(bytes, path)? else {
         return Err(not_ours("the top-level CBOR item is not a map".into()));
     };
+    // the header's two fields, decoded alone (the first of a repeated key, as before)
     let field = |name: &str| {
         entries
             .iter()
-            .find(|(k, _)| matches!(k, Value::Text(t) if t == name))
-            .map(|(_, v)| v)
+            .find(|e| e.key.as_deref() == Some(name))
+            .and_then(|e| ciborium::from_reader::<Value, _>(&bytes[e.value.clone()]).ok())
     };
-    match field("magic") {
+    match field("magic").as_ref() {
         Some(Value::Text(m)) if m == kind => {}
         Some(Value::Text(m)) => return Err(not_ours(format!("its magic is {m:?}"))),
         Some(_) => return Err(not_ours("its magic field is not a string".into())),
         None => return Err(not_ours("no magic field".into())),
     }
     let found = match field("format_version") {
-        Some(Value::Integer(i)) => u64::try_from(*i).ok(),
+        Some(Value::Integer(i)) => u64::try_from(i).ok(),
         _ => None,
     };
     match found {
@@ -286,12 +364,8 @@ pub fn decode_cbor_versioned<T: DeserializeOwned>(
             });
         }
     }
-    check_checksum_entry::<T>(entries, raw_ok, path)?;
-    value.deserialized().map_err(|e| IoError::Malformed {
-        path: path.to_path_buf(),
-        kind: format!("{kind} version {version}"),
-        detail: e.to_string(),
-    })
+    check_checksum_entry::<T>(&entries, bytes, raw_ok, path)?;
+    shape(bytes, path, format!("{kind} version {version}"))
 }
 
 /// [`decode_cbor_versioned`] on the contents of the file at `path`.

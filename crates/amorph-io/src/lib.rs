@@ -47,6 +47,18 @@
 //! Such old files are only as safe as they were; rewriting them (`amorph convert a.cbor
 //! b.cbor`) adds the checksum.
 //!
+//! **No tree of the whole file in memory.** A value is encoded straight into bytes and
+//! the map's head rewritten to count the checksum entry; a file is read by a syntax pass
+//! over its bytes (module `scan`: every item well formed, text UTF-8, nesting within
+//! ciborium's limit, nothing trailing; the top-level keys and where their values lie),
+//! the header decoded alone, then the value decoded straight from the bytes. The bytes
+//! are those of building the whole map as a `ciborium::Value` and encoding it, the way
+//! files were written until 2026-12-25 ([`encode_cbor_checked_via_value`], the tests'
+//! reference), and the syntax pass refuses what ciborium's `Value` decoder refused (a
+//! property test on damaged files). The tree took about seven times the memory of the
+//! numbers it held: a snapshot of 10⁶ disks added 550 MB to a run's peak
+//! (docs/performance.md).
+//!
 //! ## LAMMPS data files (`atom_style sphere`)
 //! [`format_lammps_data`] writes a file that LAMMPS reads with `read_data` (2D: use
 //! `dimension 2`, `boundary f f p`, `atom_style sphere`):
@@ -112,6 +124,7 @@ mod check;
 mod error;
 mod lammps;
 mod profile;
+mod scan;
 mod xyz;
 
 // the types of this crate's signatures, so a user needs no other crate for them
@@ -123,8 +136,8 @@ pub use any::{Format, Loaded, read_any, write_any, write_any_with};
 pub use atomic::{is_stdout, is_temporary_name, write_atomic, write_output};
 pub use cbor::{
     CHECKSUM_KEY, CONFIG_FORMAT_VERSION, CONFIG_MAGIC, ConfigFile, Metadata, decode_cbor_versioned,
-    decode_config, encode_cbor_checked, encode_config, read_cbor, read_cbor_versioned, read_config,
-    to_cbor_bytes, write_cbor_atomic, write_config,
+    decode_config, encode_cbor_checked, encode_cbor_checked_via_value, encode_config, read_cbor,
+    read_cbor_versioned, read_config, to_cbor_bytes, write_cbor_atomic, write_config,
 };
 pub use check::{DiskNames, check_config, check_velocities};
 pub use error::IoError;

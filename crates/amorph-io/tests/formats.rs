@@ -248,6 +248,80 @@ fn checksum_is_the_last_entry_and_deterministic() {
     assert!(io::encode_cbor_checked(&vec![1.0, 2.0]).is_err());
 }
 
+/// The checksummed encoding writes the value straight to bytes and rewrites the map's
+/// head; building it as a `ciborium::Value` tree (the way it was written before, kept as
+/// `encode_cbor_checked_via_value`) must give the same bytes, so that files and their
+/// checksums do not change. Maps of 23 → 24 and 255 → 256 entries change the head's
+/// length when the checksum entry is counted.
+#[test]
+fn direct_encoding_is_the_value_trees() {
+    use std::collections::BTreeMap;
+    fn same<T: Serialize + ?Sized>(v: &T, what: &str) {
+        let direct = io::encode_cbor_checked(v).unwrap();
+        assert_eq!(
+            direct,
+            io::encode_cbor_checked_via_value(v).unwrap(),
+            "{what}"
+        );
+    }
+    let mut meta = Metadata::new();
+    meta.seed = Some(7);
+    meta.f_tol = Some(1e-6);
+    meta.provenance
+        .insert("command".into(), "amorph pack --n 3 ≥ é".into());
+    let file = ConfigFile::new(small_config(), meta).with_velocities(Some(velocities()));
+    same(&file, "a configuration file with velocities");
+    same(
+        &ConfigFile::new(small_config(), Metadata::default()),
+        "one without",
+    );
+    same(
+        &Checkpoint {
+            magic: "amorph-checkpoint".into(),
+            format_version: 1,
+            stage: "eps-0.2500-inflate".into(),
+            config: small_config(),
+            work: f64::NAN,
+        },
+        "a checkpoint",
+    );
+    for n in [0usize, 1, 22, 23, 24, 254, 255, 256, 65_535, 65_536] {
+        let m: BTreeMap<String, f64> = (0..n)
+            .map(|i| (format!("k{i:06}"), i as f64 / 3.0))
+            .collect();
+        same(&m, &format!("a map of {n} entries"));
+        // read back (checksum verified) with the checksum entry as one more entry
+        let d = scratch(&format!("map-{n}"));
+        let p = d.join("m.cbor");
+        io::write_cbor_atomic(&p, &m).unwrap();
+        let mut back: BTreeMap<String, ciborium::Value> = io::read_cbor(&p).unwrap();
+        assert!(back.remove("crc32").is_some());
+        assert_eq!(back.len(), n);
+    }
+    // a map of unknown length (serde's flatten) takes the tree's path
+    #[derive(Serialize)]
+    struct Inner {
+        a: f64,
+    }
+    #[derive(Serialize)]
+    struct Outer {
+        #[serde(flatten)]
+        inner: Inner,
+        b: Vec<u8>,
+    }
+    same(
+        &Outer {
+            inner: Inner { a: 0.5 },
+            b: vec![1, 2],
+        },
+        "flatten",
+    );
+    // a value with its own checksum field is refused on both paths
+    let m: BTreeMap<String, u8> = [("crc32".to_string(), 1)].into();
+    assert!(io::encode_cbor_checked(&m).is_err());
+    assert!(io::encode_cbor_checked_via_value(&m).is_err());
+}
+
 // ---------------------------------------------------------------------------------------
 // extended XYZ
 
