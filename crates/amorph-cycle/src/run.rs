@@ -260,6 +260,24 @@ struct Partial {
     fire: Option<FireSnapshot>,
 }
 
+/// [`Partial`] as it is written: the same fields in the same order, borrowed, so that a
+/// snapshot is encoded from the stage's state without copying it (the same bytes,
+/// `partial_by_reference_encodes_as_the_owned_one`).
+#[derive(Serialize)]
+struct PartialRef<'a> {
+    magic: &'a str,
+    format_version: u32,
+    params: &'a CycleParams,
+    stage: &'a str,
+    substep: usize,
+    config: &'a Config,
+    relax: &'a [RelaxReport],
+    work: f64,
+    tally: &'a Option<Vec<[f64; 2]>>,
+    dem: Option<&'a DemSnapshot>,
+    fire: Option<&'a FireSnapshot>,
+}
+
 impl Partial {
     /// The step the snapshot was taken at (of the FIRE tail, after a damped hand-off).
     fn step(&self) -> u64 {
@@ -315,7 +333,7 @@ impl SnapshotStore for StageStore<'_> {
 
     fn save(&mut self, snapshot: &DemSnapshot) -> Result<(), String> {
         self.last_dem = Some(snapshot.clone());
-        self.write(self.last_dem.clone(), None)?;
+        self.write(self.last_dem.as_ref(), None)?;
         self.last_save.set(Instant::now());
         Ok(())
     }
@@ -324,10 +342,10 @@ impl SnapshotStore for StageStore<'_> {
         self.resume_fire.take()
     }
 
-    fn save_fire(&mut self, snapshot: &FireSnapshot) -> Result<(), String> {
+    fn save_fire(&mut self, snapshot: FireSnapshot) -> Result<(), String> {
         // after a damped hand-off the damped part's snapshot goes with it: a resume
         // inside the FIRE tail does not redo the dynamics
-        self.write(self.last_dem.clone(), Some(snapshot.clone()))?;
+        self.write(self.last_dem.as_ref(), Some(&snapshot))?;
         self.last_save.set(Instant::now());
         Ok(())
     }
@@ -342,17 +360,17 @@ impl SnapshotStore for StageStore<'_> {
 }
 
 impl StageStore<'_> {
-    fn write(&self, dem: Option<DemSnapshot>, fire: Option<FireSnapshot>) -> Result<(), String> {
-        let p = Partial {
-            magic: PARTIAL_KIND.into(),
+    fn write(&self, dem: Option<&DemSnapshot>, fire: Option<&FireSnapshot>) -> Result<(), String> {
+        let p = PartialRef {
+            magic: PARTIAL_KIND,
             format_version: PARTIAL_VERSION,
-            params: self.params.clone(),
-            stage: self.stage.into(),
+            params: self.params,
+            stage: self.stage,
             substep: self.substep,
-            config: self.config.clone(),
-            relax: self.relax.to_vec(),
+            config: self.config,
+            relax: self.relax,
             work: self.work,
-            tally: self.tally.clone(),
+            tally: self.tally,
             dem,
             fire,
         };
@@ -374,6 +392,15 @@ struct PrepPartial {
     snapshot: PackSnapshot,
 }
 
+/// [`PrepPartial`] as it is written, borrowed (the same bytes).
+#[derive(Serialize)]
+struct PrepPartialRef<'a> {
+    magic: &'a str,
+    format_version: u32,
+    pack: &'a PackParams,
+    snapshot: &'a PackSnapshot,
+}
+
 /// The [`PackStore`] of the preparation: snapshots go atomically into its partial file.
 struct PrepStore<'a> {
     path: PathBuf,
@@ -392,11 +419,11 @@ impl PackStore for PrepStore<'_> {
     }
 
     fn save(&mut self, snapshot: &PackSnapshot) -> Result<(), String> {
-        let p = PrepPartial {
-            magic: PREP_PARTIAL_KIND.into(),
+        let p = PrepPartialRef {
+            magic: PREP_PARTIAL_KIND,
             format_version: PREP_PARTIAL_VERSION,
-            pack: self.pack.clone(),
-            snapshot: snapshot.clone(),
+            pack: self.pack,
+            snapshot,
         };
         io::write_cbor_atomic(&self.path, &p).map_err(|e| e.to_string())?;
         self.last_save = Instant::now();
@@ -1418,6 +1445,72 @@ mod tests {
             Err(CycleError::BadParameter(m)) => m,
             other => panic!("expected a BadParameter, got {other:?}"),
         }
+    }
+
+    /// The partial files are written from borrowed mirrors of their structs: the same
+    /// bytes as the owned structs (field names and order), so they read back as those.
+    #[test]
+    fn partial_by_reference_encodes_as_the_owned_one() {
+        let pos = vec![DVec2::new(2.0, 0.5), DVec2::new(-3.0, 1.0 / 3.0)];
+        let config = Config::new(pos, vec![0.45, 0.65], 0.65, 10.0).unwrap();
+        let params = CycleParams::default();
+        let tally = Some(vec![[1.0, 2.0]]);
+        let owned = Partial {
+            magic: PARTIAL_KIND.into(),
+            format_version: PARTIAL_VERSION,
+            params: params.clone(),
+            stage: "eps-0.0500-inflated".into(),
+            substep: 2,
+            config: config.clone(),
+            relax: Vec::new(),
+            work: 0.25,
+            tally: tally.clone(),
+            dem: None,
+            fire: None,
+        };
+        let borrowed = PartialRef {
+            magic: PARTIAL_KIND,
+            format_version: PARTIAL_VERSION,
+            params: &params,
+            stage: "eps-0.0500-inflated",
+            substep: 2,
+            config: &config,
+            relax: &[],
+            work: 0.25,
+            tally: &tally,
+            dem: None,
+            fire: None,
+        };
+        assert_eq!(
+            io::encode_cbor_checked(&owned).unwrap(),
+            io::encode_cbor_checked(&borrowed).unwrap()
+        );
+        let snapshot = PackSnapshot {
+            stage: "enthalpy 1".into(),
+            config,
+            relaxations: Vec::new(),
+            search: Vec::new(),
+            compression: Vec::new(),
+            p_h: 0.5,
+            fire: None,
+            dem: None,
+        };
+        let owned = PrepPartial {
+            magic: PREP_PARTIAL_KIND.into(),
+            format_version: PREP_PARTIAL_VERSION,
+            pack: params.pack.clone(),
+            snapshot: snapshot.clone(),
+        };
+        let borrowed = PrepPartialRef {
+            magic: PREP_PARTIAL_KIND,
+            format_version: PREP_PARTIAL_VERSION,
+            pack: &params.pack,
+            snapshot: &snapshot,
+        };
+        assert_eq!(
+            io::encode_cbor_checked(&owned).unwrap(),
+            io::encode_cbor_checked(&borrowed).unwrap()
+        );
     }
 
     #[test]

@@ -122,7 +122,8 @@ pub trait SnapshotStore {
     /// The last snapshot of an interrupted FIRE relaxation of the same input, if any.
     fn take_fire(&mut self) -> Option<FireSnapshot>;
     /// Keep a FIRE `snapshot` (replacing the last one); an error stops the relaxation.
-    fn save_fire(&mut self, snapshot: &FireSnapshot) -> Result<(), String>;
+    /// It is handed over, so that a store can write it without copying it.
+    fn save_fire(&mut self, snapshot: FireSnapshot) -> Result<(), String>;
     /// Wall seconds between snapshots.
     fn every_secs(&self) -> f64;
     /// Wall seconds since this store last kept a snapshot (or, before its first, since it
@@ -285,7 +286,7 @@ fn relax_fire_stored(
     let resume = st.take_fire();
     let every_secs = st.every_secs();
     let since_save_secs = st.since_save_secs();
-    let mut save = |s: &FireSnapshot| st.save_fire(s);
+    let mut save = |s: FireSnapshot| st.save_fire(s);
     let snaps = FireSnapshots {
         resume,
         every_secs,

@@ -263,7 +263,6 @@ pub(crate) fn enthalpy_search(
             // the minimisation of this round
             let t0 = Instant::now();
             let r_out0 = cfg.r_out;
-            let start = cfg.clone();
             let mut y: Vec<f64> = Vec::with_capacity(2 * n + 2);
             y.extend_from_slice(bytemuck::cast_slice(&cfg.pos));
             y.extend_from_slice(&[0.0, 0.0]);
@@ -306,17 +305,23 @@ pub(crate) fn enthalpy_search(
                         )
                     };
                     let every = (st.every_secs(), st.since_save_secs());
-                    let mut save = |f: &FireSnapshot| {
-                        st.save(&PackSnapshot {
-                            stage: stage.clone(),
-                            config: start.clone(),
-                            relaxations: done.clone(),
-                            search: found.clone(),
-                            p_h,
-                            compression: Vec::new(),
-                            fire: Some(f.clone()),
-                            dem: None,
-                        })
+                    // the round's context, made once; each snapshot is moved in for its
+                    // write and dropped after it
+                    let mut snapshot = PackSnapshot {
+                        stage: stage.clone(),
+                        config: cfg.clone(),
+                        relaxations: done,
+                        search: found,
+                        p_h,
+                        compression: Vec::new(),
+                        fire: None,
+                        dem: None,
+                    };
+                    let mut save = |f: FireSnapshot| {
+                        snapshot.fire = Some(f);
+                        let kept = st.save(&snapshot);
+                        snapshot.fire = None;
+                        kept
                     };
                     fire_on_pool(
                         &mut obj,

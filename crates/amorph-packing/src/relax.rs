@@ -216,8 +216,9 @@ pub(crate) struct FireSnapshots<'a> {
     /// Wall seconds since the store last kept a snapshot (the first is due
     /// `every_secs − since_save_secs` into the relaxation).
     pub(crate) since_save_secs: f64,
-    /// Keeps a snapshot; an error stops the relaxation.
-    pub(crate) save: &'a mut dyn FnMut(&FireSnapshot) -> Result<(), String>,
+    /// Keeps a snapshot (handed over, so that a store can move it into what it writes
+    /// instead of copying a million disks' state); an error stops the relaxation.
+    pub(crate) save: &'a mut dyn FnMut(FireSnapshot) -> Result<(), String>,
 }
 
 /// [`relax_field`], snapshotting FIRE's state into `snaps` as it goes and resuming from
@@ -358,7 +359,7 @@ pub(crate) fn relax_lbfgs(
 pub(crate) type Snap<'a, O> = (
     (f64, f64),
     &'a (dyn Fn(&O, &[f64], &FireState) -> FireSnapshot + Sync),
-    &'a mut dyn FnMut(&FireSnapshot) -> Result<(), String>,
+    &'a mut dyn FnMut(FireSnapshot) -> Result<(), String>,
 );
 
 /// A message from the minimisation job to the caller's thread.
@@ -435,7 +436,7 @@ pub(crate) fn fire_on_pool<O: Objective + Send>(
                     });
                     Ok(())
                 }
-                Msg::Snapshot(s) => save.as_mut().map_or(Ok(()), |f| f(&s)),
+                Msg::Snapshot(s) => save.as_mut().map_or(Ok(()), |f| f(*s)),
             })
         } else {
             // Called from outside the pool, every parallel loop of every step would be a
@@ -471,7 +472,7 @@ pub(crate) fn fire_on_pool<O: Objective + Send>(
                             f_max,
                         }),
                         Msg::Snapshot(s) => {
-                            let _ = ack_tx.send(save.as_mut().map_or(Ok(()), |f| f(&s)));
+                            let _ = ack_tx.send(save.as_mut().map_or(Ok(()), |f| f(*s)));
                         }
                     }
                 }

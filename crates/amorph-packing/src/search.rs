@@ -604,8 +604,7 @@ pub fn pack_resumable(
                 progress,
             )?,
             Some(st) => {
-                let placed = cfg.clone();
-                let mut adapter = PrepStageStore::new(&mut **st, "initial", &placed, initial);
+                let mut adapter = PrepStageStore::new(&mut **st, "initial", cfg.clone(), initial);
                 crate::dynamics::relax_dynamics_resumable(
                     &mut cfg,
                     params.contact,
@@ -740,10 +739,10 @@ impl PackStore for Tagged<'_> {
 /// [`SnapshotStore`](crate::dynamics::SnapshotStore)).
 struct PrepStageStore<'a> {
     store: &'a mut dyn PackStore,
-    stage: String,
-    start: &'a Config,
-    relaxations: Vec<RelaxReport>,
-    compression: Vec<PressureStep>,
+    /// What every snapshot of the relaxation carries (its stage, its start, what was
+    /// finished before it), made once; each snapshot is moved in for its write and
+    /// dropped after it, so that no snapshot copies a million disks' state.
+    snapshot: PackSnapshot,
     resume: Option<amorph_dynamics::DemSnapshot>,
     resume_fire: Option<FireSnapshot>,
     last_dem: Option<amorph_dynamics::DemSnapshot>,
@@ -755,37 +754,39 @@ impl<'a> PrepStageStore<'a> {
     fn new(
         store: &'a mut dyn PackStore,
         stage: &str,
-        start: &'a Config,
+        start: Config,
         resume: Option<PackSnapshot>,
     ) -> Self {
         let (resume, resume_fire) = resume.map_or((None, None), |s| (s.dem, s.fire));
         PrepStageStore {
             store,
-            stage: stage.into(),
-            start,
-            relaxations: Vec::new(),
-            compression: Vec::new(),
+            snapshot: PackSnapshot {
+                stage: stage.into(),
+                config: start,
+                relaxations: Vec::new(),
+                search: Vec::new(),
+                compression: Vec::new(),
+                p_h: 0.0,
+                fire: None,
+                dem: None,
+            },
             resume,
             resume_fire,
             last_dem: None,
         }
     }
 
-    fn write(
-        &mut self,
-        dem: Option<amorph_dynamics::DemSnapshot>,
-        fire: Option<FireSnapshot>,
-    ) -> Result<(), String> {
-        self.store.save(&PackSnapshot {
-            stage: self.stage.clone(),
-            config: self.start.clone(),
-            relaxations: self.relaxations.clone(),
-            search: Vec::new(),
-            compression: self.compression.clone(),
-            p_h: 0.0,
-            fire,
-            dem,
-        })
+    /// Keep the damped part's snapshot `dem` (the last one, after a hand-off) with FIRE's
+    /// `fire`.
+    fn write(&mut self, dem: bool, fire: Option<FireSnapshot>) -> Result<(), String> {
+        self.snapshot.fire = fire;
+        self.snapshot.dem = if dem { self.last_dem.take() } else { None };
+        let kept = self.store.save(&self.snapshot);
+        self.snapshot.fire = None;
+        if dem {
+            self.last_dem = self.snapshot.dem.take();
+        }
+        kept
     }
 }
 
@@ -796,13 +797,13 @@ impl crate::dynamics::SnapshotStore for PrepStageStore<'_> {
     }
     fn save(&mut self, s: &amorph_dynamics::DemSnapshot) -> Result<(), String> {
         self.last_dem = Some(s.clone());
-        self.write(Some(s.clone()), None)
+        self.write(true, None)
     }
     fn take_fire(&mut self) -> Option<FireSnapshot> {
         self.resume_fire.take()
     }
-    fn save_fire(&mut self, fire: &FireSnapshot) -> Result<(), String> {
-        self.write(self.last_dem.clone(), Some(fire.clone()))
+    fn save_fire(&mut self, fire: FireSnapshot) -> Result<(), String> {
+        self.write(true, Some(fire))
     }
     fn every_secs(&self) -> f64 {
         self.store.every_secs()
@@ -940,11 +941,10 @@ fn compress(
         let t0 = std::time::Instant::now();
         let before = relaxations.len();
         let stage = format!("compress {k}");
-        let start = cfg.clone();
         let mut adapter = store.as_mut().map(|st| {
-            let mut a = PrepStageStore::new(&mut **st, &stage, &start, resuming.map(|r| r.1));
-            a.relaxations.clone_from(relaxations);
-            a.compression.clone_from(steps);
+            let mut a = PrepStageStore::new(&mut **st, &stage, cfg.clone(), resuming.map(|r| r.1));
+            a.snapshot.relaxations.clone_from(relaxations);
+            a.snapshot.compression.clone_from(steps);
             a
         });
         let st: Option<&mut dyn crate::dynamics::SnapshotStore> = match adapter.as_mut() {
@@ -1125,20 +1125,25 @@ pub(crate) fn relax_stored(
     let Some(st) = store else {
         return relax_field(ff, cfg, fire, stage, progress);
     };
-    let start = cfg.clone();
     let every_secs = st.every_secs();
     let since_save_secs = st.since_save_secs();
-    let mut save = |f: &FireSnapshot| {
-        st.save(&PackSnapshot {
-            stage: stage.to_string(),
-            config: start.clone(),
-            relaxations: relaxations.to_vec(),
-            search: search.to_vec(),
-            compression: Vec::new(),
-            p_h,
-            fire: Some(f.clone()),
-            dem: None,
-        })
+    // what every snapshot of this relaxation carries, made once; each snapshot is moved
+    // in for its write and dropped after it
+    let mut snapshot = PackSnapshot {
+        stage: stage.to_string(),
+        config: cfg.clone(),
+        relaxations: relaxations.to_vec(),
+        search: search.to_vec(),
+        compression: Vec::new(),
+        p_h,
+        fire: None,
+        dem: None,
+    };
+    let mut save = |f: FireSnapshot| {
+        snapshot.fire = Some(f);
+        let kept = st.save(&snapshot);
+        snapshot.fire = None;
+        kept
     };
     let snaps = FireSnapshots {
         resume,

@@ -25,11 +25,11 @@ impl SnapshotStore for Recorder {
     fn take_fire(&mut self) -> Option<FireSnapshot> {
         self.resume.take()
     }
-    fn save_fire(&mut self, s: &FireSnapshot) -> Result<(), String> {
+    fn save_fire(&mut self, s: FireSnapshot) -> Result<(), String> {
         if self.fail {
             return Err("disk full".into());
         }
-        self.kept.push(s.clone());
+        self.kept.push(s);
         Ok(())
     }
     fn every_secs(&self) -> f64 {
@@ -490,8 +490,8 @@ impl SnapshotStore for HandoffRecorder {
     fn take_fire(&mut self) -> Option<FireSnapshot> {
         self.resume.1.take()
     }
-    fn save_fire(&mut self, s: &FireSnapshot) -> Result<(), String> {
-        self.fire.push((self.last_dem.clone(), s.clone()));
+    fn save_fire(&mut self, s: FireSnapshot) -> Result<(), String> {
+        self.fire.push((self.last_dem.clone(), s));
         Ok(())
     }
     fn every_secs(&self) -> f64 {
