@@ -61,18 +61,30 @@ fn encode_via_value_tree(b: divan::Bencher) {
 fn decode_direct(b: divan::Bencher) {
     let bytes = io::encode_config(&file()).unwrap();
     b.bench(|| {
-        io::decode_config(divan::black_box(&bytes), Path::new("bench"))
-            .unwrap()
-            .config
-            .n()
+        let f: ConfigFile = io::decode_cbor_versioned(
+            divan::black_box(&bytes),
+            Path::new("bench"),
+            io::CONFIG_MAGIC,
+            io::CONFIG_FORMAT_VERSION,
+        )
+        .unwrap();
+        f.config.n()
     });
 }
 
+/// What `decode_cbor_versioned` did before: the checksum over the raw bytes, the tree,
+/// then the value from the tree (its header and key checks, on the tree, are left out).
 #[divan::bench(sample_count = 20)]
 fn decode_via_value_tree(b: divan::Bencher) {
     let bytes = io::encode_config(&file()).unwrap();
     b.bench(|| {
-        let v: ciborium::Value = ciborium::from_reader(divan::black_box(&bytes[..])).unwrap();
+        let bytes = divan::black_box(&bytes[..]);
+        let n = bytes.len();
+        assert_eq!(
+            crc32fast::hash(&bytes[..n - 4]).to_be_bytes(),
+            bytes[n - 4..]
+        );
+        let v: ciborium::Value = ciborium::from_reader(bytes).unwrap();
         let f: ConfigFile = v.deserialized().unwrap();
         f.config.n()
     });

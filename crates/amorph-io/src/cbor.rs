@@ -64,14 +64,18 @@ pub fn encode_cbor_checked<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, 
         // a map of unknown length (e.g. `#[serde(flatten)]`): the tree gives it a length
         return encode_cbor_checked_via_value(value);
     };
-    let entries = crate::scan::top_level(&buf)
-        .map_err(|d| IoError::Encode(format!("ciborium wrote invalid CBOR: {d}")))?
-        .ok_or_else(not_map)?;
-    if entries
-        .iter()
-        .any(|e| e.key.as_deref() == Some(CHECKSUM_KEY))
-    {
-        return Err(duplicate_checksum_key());
+    // A top-level key "crc32" would be these bytes somewhere in the file; only if they
+    // are (in a string or a number, by chance) does the syntax pass look at the keys.
+    if memchr::memmem::find(&buf, &TRAILER_HEAD[..6]).is_some() {
+        let entries = crate::scan::top_level(&buf)
+            .map_err(|d| IoError::Encode(format!("ciborium wrote invalid CBOR: {d}")))?
+            .ok_or_else(not_map)?;
+        if entries
+            .iter()
+            .any(|e| e.key.as_deref() == Some(CHECKSUM_KEY))
+        {
+            return Err(duplicate_checksum_key());
+        }
     }
     let mut new_head = Vec::with_capacity(9);
     ciborium_ll::Encoder::from(&mut new_head)
