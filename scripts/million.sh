@@ -14,7 +14,8 @@
 #   rss.csv         resident memory sampled every 2 s: unix time, VmRSS in kB, stage
 #   stages.txt      per stage: wall time (timing.json) and peak sampled VmRSS
 #   log.txt         the cycle's progress
-# Threads: RAYON_NUM_THREADS (default: all cores). N=… and EPS=… change the size and ε. Takes more than an hour on 2 cores.
+# Threads: RAYON_NUM_THREADS (default: all cores). N=… and EPS=… change the size and ε. Takes hours
+# on 2 cores (the initial relaxation alone took 75 min, 2026-12-25); AMORPH=… picks the binary.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DIR=${1:-target/million}
