@@ -262,17 +262,48 @@ fn syntax(bytes: &[u8], path: &Path) -> Result<Option<Vec<Entry>>, IoError> {
     })
 }
 
+thread_local! {
+    /// Where in the value the last [`Tracked`] decode on this thread failed (`config.r_out`).
+    static FAILED_AT: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
+}
+
+/// `T`, decoded with serde_path_to_error watching, so that a failure can name the field it
+/// happened in; used to decode a failed file once more. (ciborium's deserializer is not
+/// public, so the path goes out beside the error, in [`FAILED_AT`].)
+struct Tracked<T>(T);
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for Tracked<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let mut track = serde_path_to_error::Track::new();
+        T::deserialize(serde_path_to_error::Deserializer::new(d, &mut track))
+            .map(Tracked)
+            .inspect_err(|_| {
+                let at = track.path().to_string();
+                FAILED_AT.with(|f| *f.borrow_mut() = (at != ".").then_some(at));
+            })
+    }
+}
+
 /// Deserialise `T` straight from `bytes`, which passed [`syntax`]: a value of the wrong
-/// shape is [`IoError::Malformed`] (of `kind`).
+/// shape is [`IoError::Malformed`] (of `kind`), its detail led by the field it is in.
 fn shape<T: DeserializeOwned>(bytes: &[u8], path: &Path, kind: String) -> Result<T, IoError> {
     use ciborium::de::Error as E;
     ciborium::from_reader(bytes).map_err(|e| match e {
         E::Semantic(off, msg) => IoError::Malformed {
             path: path.to_path_buf(),
             kind,
-            detail: match off {
-                Some(off) => format!("{msg} at byte {off}"),
-                None => msg,
+            detail: {
+                // the failure is decoded once more, watched, for the field it is in
+                // (watching every decode costs half again the time of one)
+                FAILED_AT.with(|f| f.borrow_mut().take());
+                let _ = ciborium::from_reader::<Tracked<T>, _>(bytes);
+                let at = FAILED_AT
+                    .with(|f| f.borrow_mut().take())
+                    .map_or(String::new(), |p| format!("{p}: "));
+                match off {
+                    Some(off) => format!("{at}{msg} at byte {off}"),
+                    None => format!("{at}{msg}"),
+                }
             },
         },
         E::Io(io) => IoError::Corrupt {

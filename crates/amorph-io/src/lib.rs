@@ -57,7 +57,9 @@
 //! reference), and the syntax pass refuses what ciborium's `Value` decoder refused (a
 //! property test on damaged files). The tree took about seven times the memory of the
 //! numbers it held: a snapshot of 10⁶ disks added 550 MB to a run's peak
-//! (docs/performance.md).
+//! (docs/performance.md). A value of the wrong shape is decoded once more with
+//! serde_path_to_error watching, so that its error names the field it is in
+//! (`config.r_out: invalid type: string, expected float`).
 //!
 //! ## LAMMPS data files (`atom_style sphere`)
 //! [`format_lammps_data`] writes a file that LAMMPS reads with `read_data` (2D: use

@@ -322,6 +322,38 @@ fn direct_encoding_is_the_value_trees() {
     assert!(io::encode_cbor_checked_via_value(&m).is_err());
 }
 
+/// A file of the right kind whose value has the wrong shape names the field: r_out
+/// written as a string (checksum recomputed, so only the shape is wrong).
+#[test]
+fn a_malformed_field_is_named() {
+    let good = io::encode_config(&ConfigFile::new(small_config(), Metadata::new())).unwrap();
+    let key = b"\x65r_out";
+    let at = good.windows(key.len()).position(|w| w == key).unwrap() + key.len();
+    // the float as written: half, single or double precision, whichever is exact
+    let len = match good[at] {
+        0xf9 => 3,
+        0xfa => 5,
+        0xfb => 9,
+        h => panic!("r_out is not a float (head {h:#x})"),
+    };
+    let mut bad = good[..at].to_vec();
+    bad.push(0x68);
+    bad.extend_from_slice(b"abcdefgh");
+    bad.extend_from_slice(&good[at + len..]);
+    let n = bad.len();
+    let crc = crc32fast::hash(&bad[..n - 4]);
+    bad[n - 4..].copy_from_slice(&crc.to_be_bytes());
+    let e = io::decode_config(&bad, Path::new("bad.cbor")).unwrap_err();
+    match &e {
+        IoError::Malformed { detail, .. } => {
+            assert!(detail.starts_with("config.r_out: invalid type"), "{detail}")
+        }
+        other => panic!("expected Malformed, got {other}"),
+    }
+    // and the next decode on the thread does not inherit the path
+    assert!(io::decode_config(&good, Path::new("good.cbor")).is_ok());
+}
+
 // ---------------------------------------------------------------------------------------
 // extended XYZ
 
