@@ -55,8 +55,6 @@ const TRAILER_LEN: usize = TRAILER_HEAD.len() + 4;
 /// without the tree's memory, about seven times that of the numbers it holds.
 pub fn encode_cbor_checked<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, IoError> {
     let mut buf = to_cbor_bytes(value)?;
-    let not_map =
-        || IoError::Encode("only a value that serialises to a map can carry a checksum".into());
     let Some(head) = map_head(&buf) else {
         return Err(not_map());
     };
@@ -91,6 +89,10 @@ pub fn encode_cbor_checked<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, 
     let crc = crc32fast::hash(&buf);
     buf.extend_from_slice(&crc.to_be_bytes());
     Ok(buf)
+}
+
+fn not_map() -> IoError {
+    IoError::Encode("only a value that serialises to a map can carry a checksum".into())
 }
 
 fn duplicate_checksum_key() -> IoError {
@@ -130,9 +132,7 @@ fn map_head(buf: &[u8]) -> Option<Option<(usize, usize)>> {
 pub fn encode_cbor_checked_via_value<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, IoError> {
     let v = Value::serialized(value).map_err(|e| IoError::Encode(e.to_string()))?;
     let Value::Map(mut entries) = v else {
-        return Err(IoError::Encode(
-            "only a value that serialises to a map can carry a checksum".into(),
-        ));
+        return Err(not_map());
     };
     if entries.iter().any(|(k, _)| is_checksum_key(k)) {
         return Err(duplicate_checksum_key());

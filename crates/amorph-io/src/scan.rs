@@ -55,7 +55,7 @@ pub(crate) fn top_level(bytes: &[u8]) -> Result<Option<Vec<Entry>>, String> {
                 let key = match h {
                     Header::Text(Some(n)) if n <= 1 << 16 => {
                         let mut buf = vec![0u8; n];
-                        text(&mut dec, Some(n), &mut buf).map_err(detail)?
+                        Some(text(&mut dec, n, &mut buf).map_err(detail)?)
                     }
                     h => {
                         dec.push(h);
@@ -95,16 +95,17 @@ fn nesting() -> String {
     "nesting too deep".to_string()
 }
 
-/// A definite text string of `n` bytes, read into `buf` (of length `n`), as a `String`.
-fn text(dec: &mut Dec<'_>, n: Option<usize>, buf: &mut [u8]) -> Result<Option<String>, LlError> {
+/// A definite text string of `n` bytes (its head just pulled), read through `buf` (of
+/// length `n`).
+fn text(dec: &mut Dec<'_>, n: usize, buf: &mut [u8]) -> Result<String, LlError> {
     let mut out = String::new();
-    let mut segments = dec.text(n);
+    let mut segments = dec.text(Some(n));
     while let Some(mut segment) = segments.pull()? {
         while let Some(chunk) = segment.pull(buf)? {
             out.push_str(chunk);
         }
     }
-    Ok(Some(out))
+    Ok(out)
 }
 
 /// Skip one item at nesting `depth`. `Err(None)` is nesting beyond the limit.

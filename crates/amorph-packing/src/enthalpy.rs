@@ -317,12 +317,7 @@ pub(crate) fn enthalpy_search(
                         fire: None,
                         dem: None,
                     };
-                    let mut save = |f: FireSnapshot| {
-                        snapshot.fire = Some(f);
-                        let kept = st.save(&snapshot);
-                        snapshot.fire = None;
-                        kept
-                    };
+                    let mut save = |f: FireSnapshot| snapshot.save_with(&mut **st, Some(f), None).0;
                     fire_on_pool(
                         &mut obj,
                         &mut y,

@@ -515,6 +515,22 @@ pub struct PackSnapshot {
 }
 
 impl PackSnapshot {
+    /// Keep this context with `fire` (and `dem`) in it in `store`; the snapshots are moved
+    /// in for the write and handed back after it, so that the context, built once per
+    /// relaxation, is never copied.
+    pub(crate) fn save_with(
+        &mut self,
+        store: &mut (dyn PackStore + '_),
+        fire: Option<FireSnapshot>,
+        dem: Option<amorph_dynamics::DemSnapshot>,
+    ) -> (Result<(), String>, Option<amorph_dynamics::DemSnapshot>) {
+        self.fire = fire;
+        self.dem = dem;
+        let kept = store.save(self);
+        self.fire = None;
+        (kept, self.dem.take())
+    }
+
     /// Steps into its relaxation: the FIRE tail's, else the damped part's.
     pub fn steps(&self) -> u64 {
         match (&self.fire, &self.dem) {
@@ -776,16 +792,12 @@ impl<'a> PrepStageStore<'a> {
         }
     }
 
-    /// Keep the damped part's snapshot `dem` (the last one, after a hand-off) with FIRE's
-    /// `fire`.
-    fn write(&mut self, dem: bool, fire: Option<FireSnapshot>) -> Result<(), String> {
-        self.snapshot.fire = fire;
-        self.snapshot.dem = if dem { self.last_dem.take() } else { None };
-        let kept = self.store.save(&self.snapshot);
-        self.snapshot.fire = None;
-        if dem {
-            self.last_dem = self.snapshot.dem.take();
-        }
+    /// Keep FIRE's snapshot `fire`, if any, beside the damped part's last one, if any.
+    fn write(&mut self, fire: Option<FireSnapshot>) -> Result<(), String> {
+        let (kept, dem) = self
+            .snapshot
+            .save_with(&mut *self.store, fire, self.last_dem.take());
+        self.last_dem = dem;
         kept
     }
 }
@@ -797,13 +809,13 @@ impl crate::dynamics::SnapshotStore for PrepStageStore<'_> {
     }
     fn save(&mut self, s: &amorph_dynamics::DemSnapshot) -> Result<(), String> {
         self.last_dem = Some(s.clone());
-        self.write(true, None)
+        self.write(None)
     }
     fn take_fire(&mut self) -> Option<FireSnapshot> {
         self.resume_fire.take()
     }
     fn save_fire(&mut self, fire: FireSnapshot) -> Result<(), String> {
-        self.write(true, Some(fire))
+        self.write(Some(fire))
     }
     fn every_secs(&self) -> f64 {
         self.store.every_secs()
@@ -1139,12 +1151,7 @@ pub(crate) fn relax_stored(
         fire: None,
         dem: None,
     };
-    let mut save = |f: FireSnapshot| {
-        snapshot.fire = Some(f);
-        let kept = st.save(&snapshot);
-        snapshot.fire = None;
-        kept
-    };
+    let mut save = |f: FireSnapshot| snapshot.save_with(&mut *st, Some(f), None).0;
     let snaps = FireSnapshots {
         resume,
         every_secs,
