@@ -53,8 +53,8 @@ fn bench_kernel(bencher: divan::Bencher, n: usize, kernel: Kernel) {
         .bench_local(|| ff.compute(&cfg.pos, &mut f));
 }
 
-/// The default kernel.
-#[divan::bench(args = [10_000, 80_000])]
+/// The default kernel (10⁶: arrays far beyond the caches).
+#[divan::bench(args = [10_000, 80_000, 1_000_000])]
 fn compute_forces(bencher: divan::Bencher, n: usize) {
     bench_kernel(bencher, n, Kernel::default());
 }

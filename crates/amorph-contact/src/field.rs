@@ -66,31 +66,36 @@ fn entry(xi: DVec2, xj: DVec2, c: [f64; 2]) -> (f64, f64, f64, f64) {
 
 /// One flat stream of [`Kernel::Half`], two entries per step, in a fixed order: entry
 /// (i, j) adds F_ij to `fch[i]` and, when `LOCAL` (j chunk-relative), −F_ij to `fch[j]`;
-/// otherwise j indexes `pos`. Returns (Σ δF, Σ ℓF) (the coefficients carry k_n).
+/// otherwise j indexes `pos`. When `SCALED`, a disk's position is its entry of `pch` or
+/// `pos` times `scale`, multiplied as it is read (the product a pass placing the
+/// disks would have stored, so the same bits). Returns (Σ δF, Σ ℓF) (the coefficients
+/// carry k_n).
 #[inline(always)]
-fn half_stream<const LOCAL: bool>(
+fn half_stream<const LOCAL: bool, const SCALED: bool>(
     ij: &[[u32; 2]],
     coef: &[[f64; 2]],
     pch: &[DVec2],
     pos: &[DVec2],
+    scale: f64,
     fch: &mut [DVec2],
 ) -> (f64, f64) {
     let zero = f64x2::ZERO;
     let tiny = f64x2::splat(f64::MIN_POSITIVE);
     let (mut e, mut v) = (zero, zero);
+    let at = |q: DVec2| if SCALED { q * scale } else { q };
     let xj = |j: u32| {
-        if LOCAL {
+        at(if LOCAL {
             pch[j as usize]
         } else {
             pos[j as usize]
-        }
+        })
     };
     let ps = ij.chunks_exact(2);
     let cs = coef.chunks_exact(2);
     let (pr, cr) = (ps.remainder(), cs.remainder());
     for (p, c) in ps.zip(cs) {
         let (i0, i1) = (p[0][0] as usize, p[1][0] as usize);
-        let (a, b) = (pch[i0], pch[i1]);
+        let (a, b) = (at(pch[i0]), at(pch[i1]));
         let (ja, jb) = (xj(p[0][1]), xj(p[1][1]));
         let dx = f64x2::new([a.x, b.x]) - f64x2::new([ja.x, jb.x]);
         let dy = f64x2::new([a.y, b.y]) - f64x2::new([ja.y, jb.y]);
@@ -115,7 +120,7 @@ fn half_stream<const LOCAL: bool>(
     }
     let (mut e, mut v) = (e.to_array(), v.to_array());
     if let (Some(p), Some(&c)) = (pr.first(), cr.first()) {
-        let (x, y, de, dv) = entry(pch[p[0] as usize], xj(p[1]), c);
+        let (x, y, de, dv) = entry(at(pch[p[0] as usize]), xj(p[1]), c);
         e[0] += de;
         v[0] += dv;
         fch[p[0] as usize] += DVec2::new(x, y);
@@ -124,6 +129,19 @@ fn half_stream<const LOCAL: bool>(
         }
     }
     (e[0] + e[1], v[0] + v[1])
+}
+
+/// Disks per parallel task of [`place`] (elementwise: the same bits for any thread count).
+const PLACE_MIN: usize = 4096;
+
+/// `placed[i] = reduced[i] * scale`, resized to fit.
+fn place(reduced: &[DVec2], scale: f64, placed: &mut Vec<DVec2>) {
+    placed.resize(reduced.len(), DVec2::ZERO);
+    placed
+        .par_iter_mut()
+        .with_min_len(PLACE_MIN)
+        .zip(reduced.par_iter())
+        .for_each(|(x, s)| *x = *s * scale);
 }
 
 /// Sums returned by one force evaluation.
@@ -327,6 +345,46 @@ impl ForceField {
         out: &mut [T],
         hook: &(dyn Fn(usize, &mut [DVec2]) -> T + Sync),
     ) -> Option<Totals> {
+        self.grouped(pos, None, forces, group, out, hook)
+    }
+
+    /// [`compute_grouped`](Self::compute_grouped) at the positions `scale · reduced[i]`,
+    /// bitwise the same as placing the disks there first (`x = s * scale`) and calling
+    /// it: the kernel multiplies each position as it reads it, so the disks' positions
+    /// are not stored and read back once more per evaluation (a stream of the whole
+    /// state, the preparation's enthalpy minimisation at N = 10⁶). `placed` is scratch:
+    /// the positions are put there only when the neighbour list is rebuilt (and for a
+    /// kernel other than the default, which then runs on them); its contents are
+    /// unspecified afterwards.
+    #[allow(clippy::too_many_arguments)]
+    pub fn compute_grouped_scaled<T: Send>(
+        &mut self,
+        reduced: &[DVec2],
+        scale: f64,
+        placed: &mut Vec<DVec2>,
+        forces: &mut [DVec2],
+        group: usize,
+        out: &mut [T],
+        hook: &(dyn Fn(usize, &mut [DVec2]) -> T + Sync),
+    ) -> Option<Totals> {
+        if self.kernel != Kernel::Half {
+            place(reduced, scale, placed);
+            return self.grouped(placed, None, forces, group, out, hook);
+        }
+        self.grouped(reduced, Some((scale, placed)), forces, group, out, hook)
+    }
+
+    /// [`compute_grouped`](Self::compute_grouped) at `pos`, or with `scaled` at the
+    /// positions `scale · pos` (placed into the scratch for a rebuild).
+    fn grouped<T: Send>(
+        &mut self,
+        pos: &[DVec2],
+        mut scaled: Option<(f64, &mut Vec<DVec2>)>,
+        forces: &mut [DVec2],
+        group: usize,
+        out: &mut [T],
+        hook: &(dyn Fn(usize, &mut [DVec2]) -> T + Sync),
+    ) -> Option<Totals> {
         assert_eq!(
             pos.len(),
             self.radius.len(),
@@ -341,17 +399,25 @@ impl ForceField {
         if group == 0 || group % CHUNK != 0 || out.len() != n_groups {
             return None;
         }
+        let scale = scaled.as_ref().map(|s| s.0);
+        let mut build = |list: &mut NeighbourList, radius: &[f64], r_in, r_out| match &mut scaled {
+            None => list.build(pos, radius, r_in, r_out),
+            Some((scale, placed)) => {
+                place(pos, *scale, placed);
+                list.build(placed, radius, r_in, r_out);
+            }
+        };
         if !self.list.fits(pos.len(), self.r_in, self.r_out) {
-            self.list.build(pos, &self.radius, self.r_in, self.r_out);
+            build(&mut self.list, &self.radius, self.r_in, self.r_out);
         }
         // The kernel also measures how far disks moved since the list was built; if one
         // moved more than half the skin, the list may miss a contact: rebuild and redo.
         let lim = 0.25 * self.list.skin() * self.list.skin();
-        self.region(pos, forces, group, out, hook);
+        self.region(pos, scale, forces, group, out, hook);
         let mut sums = reduce_partials(&self.partials);
         if sums.2 > lim {
-            self.list.build(pos, &self.radius, self.r_in, self.r_out);
-            self.region(pos, forces, group, out, hook);
+            build(&mut self.list, &self.radius, self.r_in, self.r_out);
+            self.region(pos, scale, forces, group, out, hook);
             sums = reduce_partials(&self.partials);
         }
         // the totals in one fixed order: the chunks', then the central disk's and the
@@ -386,6 +452,7 @@ impl ForceField {
     fn region<T: Send>(
         &mut self,
         pos: &[DVec2],
+        scale: Option<f64>,
         forces: &mut [DVec2],
         group: usize,
         out: &mut [T],
@@ -407,6 +474,7 @@ impl ForceField {
         wall_terms.resize(list.wall.len(), RimTerm::default());
         let ctx = Region {
             pos,
+            scale,
             radius,
             list,
             kernel: *kernel,
@@ -619,6 +687,8 @@ impl ForceField {
 /// What every group of [`ForceField::region`] reads.
 struct Region<'a, T> {
     pos: &'a [DVec2],
+    /// `Some(λ)`: the disks are at λ · `pos` ([`ForceField::compute_grouped_scaled`]).
+    scale: Option<f64>,
     radius: &'a [f64],
     list: &'a NeighbourList,
     kernel: Kernel,
@@ -720,10 +790,11 @@ impl<T: Send> Region<'_, T> {
         }
         let (pos, radius, params) = (self.pos, self.radius, &self.params);
         let (kn, r_in, r_out) = (params.kn, self.r_in, self.r_out);
+        let at = |i: usize| self.scale.map_or(pos[i], |s| pos[i] * s);
         // central disk: an ordinary pair partner of radius r_in at the origin
         for (&i, term) in inner.iter().zip(inner_terms.iter_mut()) {
             let i = i as usize;
-            let (xi, ri) = (pos[i], radius[i]);
+            let (xi, ri) = (at(i), radius[i]);
             let s = ri + r_in;
             let d2 = xi.length_squared();
             *term = RimTerm::default();
@@ -747,7 +818,7 @@ impl<T: Send> Region<'_, T> {
         let wall_kn = params.wall_kn();
         for (&i, term) in wall.iter().zip(wall_terms.iter_mut()) {
             let i = i as usize;
-            let (xi, ri) = (pos[i], radius[i]);
+            let (xi, ri) = (at(i), radius[i]);
             let l = xi.length();
             let delta = l + ri - r_out;
             *term = RimTerm::default();
@@ -778,17 +849,31 @@ impl<T: Send> Region<'_, T> {
         match self.kernel {
             Kernel::Half => {
                 let pch = &pos[base..base + fch.len()];
-                let moved = pch
-                    .iter()
-                    .zip(ref_pos)
-                    .fold(0.0f64, |m, (a, b)| m.max((*a - *b).length_squared()));
                 fch.fill(DVec2::ZERO);
-                let (e1, v1) = half_stream::<true>(&lch.loc_ij, &lch.loc_coef, pch, pos, fch);
-                let (e2, v2) = half_stream::<false>(&lch.rem_ij, &lch.rem_coef, pch, pos, fch);
+                let (moved, (e1, v1), (e2, v2)) = match self.scale {
+                    None => (
+                        pch.iter()
+                            .zip(ref_pos)
+                            .fold(0.0f64, |m, (a, b)| m.max((*a - *b).length_squared())),
+                        half_stream::<true, false>(&lch.loc_ij, &lch.loc_coef, pch, pos, 1.0, fch),
+                        half_stream::<false, false>(&lch.rem_ij, &lch.rem_coef, pch, pos, 1.0, fch),
+                    ),
+                    Some(sc) => (
+                        pch.iter()
+                            .zip(ref_pos)
+                            .fold(0.0f64, |m, (a, b)| m.max((*a * sc - *b).length_squared())),
+                        half_stream::<true, true>(&lch.loc_ij, &lch.loc_coef, pch, pos, sc, fch),
+                        half_stream::<false, true>(&lch.rem_ij, &lch.rem_coef, pch, pos, sc, fch),
+                    ),
+                };
                 // the coefficients carry k_n; local pairs seen once, remote ones twice
                 (0.4 * e1 + 0.2 * e2, v1 + 0.5 * v2, moved)
             }
             Kernel::Radii => {
+                debug_assert!(
+                    self.scale.is_none(),
+                    "compute_grouped_scaled places the disks for this kernel"
+                );
                 let kn = self.params.kn;
                 let (mut energy, mut virial, mut moved) = (0.0, 0.0, 0.0f64);
                 for (k, f) in fch.iter_mut().enumerate() {

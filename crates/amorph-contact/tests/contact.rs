@@ -352,6 +352,114 @@ fn grouped_evaluation_is_compute_to_the_bit_and_hooks_see_final_forces() {
     }
 }
 
+/// `compute_grouped_scaled(s, λ)` is `compute_grouped` at the placed positions x = s·λ
+/// to the bit (forces, every total, the hooks' views, the list's rebuilds) over a run of
+/// evaluations whose scale and reduced positions change, with rebuilds in it (moves past
+/// half the skin, a wall moved outward), for both kernels and 1 and 2 threads. It fails
+/// when the kernel reads a position unscaled, or scales the skin check's or a rim term's.
+#[test]
+fn scaled_evaluation_is_the_placed_one_to_the_bit() {
+    let n = 5000;
+    let cfg = random_config(n, 9, (n as f64).sqrt() * 0.95);
+    let group = 2 * ForceField::GROUP_QUANTUM;
+    let bits = |f: &[DVec2]| {
+        f.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
+            (h ^ v.x.to_bits()).wrapping_mul(0x100_0000_01b3) ^ v.y.to_bits().rotate_left(17)
+        })
+    };
+    let totals_bits = |t: &amorph_contact::Totals| {
+        [
+            t.energy,
+            t.virial,
+            t.wall_force,
+            t.inner_force,
+            t.wall_force_vec.x,
+            t.wall_force_vec.y,
+            t.inner_force_vec.x,
+            t.inner_force_vec.y,
+            t.wall_moment,
+            t.wall_de_dr_out,
+        ]
+        .map(f64::to_bits)
+    };
+    // the reduced positions of the run's evaluations and their scales: small moves, a
+    // move past half the skin (a rebuild), a wall moved out (another)
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(31);
+    let mut steps = Vec::new();
+    let mut s = cfg.pos.clone();
+    for (k, lam) in [1.0, 0.9993, 1.0011, 1.0011, 1.004, 0.998, 1.05, 1.0501]
+        .into_iter()
+        .enumerate()
+    {
+        let amp = if k == 4 { 0.2 } else { 0.01 };
+        for p in s.iter_mut() {
+            *p += DVec2::new(rng.random_range(-amp..=amp), rng.random_range(-amp..=amp));
+        }
+        steps.push((s.clone(), lam));
+    }
+    for kernel in [Kernel::Half, Kernel::Radii] {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut placed_ff = ForceField::new(&cfg, ContactParams::default()).unwrap();
+                let mut scaled_ff = placed_ff.clone();
+                placed_ff.set_kernel(kernel);
+                scaled_ff.set_kernel(kernel);
+                let mut scratch = Vec::new();
+                let mut hit_wall = false;
+                for (k, (s, lam)) in steps.iter().enumerate() {
+                    let what = format!("{kernel:?}, {threads} threads, evaluation {k}");
+                    let r_out = cfg.r_out * lam;
+                    let x: Vec<DVec2> = s.iter().map(|p| *p * *lam).collect();
+                    let mut f_ref = vec![DVec2::ZERO; n];
+                    let mut out_ref = vec![0u64; n.div_ceil(group)];
+                    placed_ff.move_wall(r_out);
+                    let t_ref = placed_ff
+                        .compute_grouped(&x, &mut f_ref, group, &mut out_ref, &|_, fg| bits(fg))
+                        .unwrap();
+                    let mut f = vec![DVec2::ZERO; n];
+                    let mut out = vec![0u64; n.div_ceil(group)];
+                    scaled_ff.move_wall(r_out);
+                    let t = scaled_ff
+                        .compute_grouped_scaled(
+                            s,
+                            *lam,
+                            &mut scratch,
+                            &mut f,
+                            group,
+                            &mut out,
+                            &|_, fg| bits(fg),
+                        )
+                        .unwrap();
+                    assert_eq!(totals_bits(&t), totals_bits(&t_ref), "{what}: totals");
+                    assert_eq!(bits(&f), bits(&f_ref), "{what}: forces");
+                    assert_eq!(out, out_ref, "{what}: hooks");
+                    assert_eq!(
+                        scaled_ff.neighbour_list().builds(),
+                        placed_ff.neighbour_list().builds(),
+                        "{what}: list builds"
+                    );
+                    assert_eq!(
+                        scaled_ff.neighbour_list().state(),
+                        placed_ff.neighbour_list().state(),
+                        "{what}: list state"
+                    );
+                    hit_wall |= t_ref.wall_force > 0.0 && t_ref.inner_force > 0.0;
+                }
+                assert!(hit_wall, "rim contacts exercised");
+                assert!(
+                    placed_ff.neighbour_list().builds() >= 3,
+                    "rebuilds exercised ({} builds)",
+                    placed_ff.neighbour_list().builds()
+                );
+            });
+        }
+    }
+}
+
 #[test]
 fn inflation_invalidates_central_candidates() {
     // a disk just outside the central disk's reach comes into contact when r_in grows

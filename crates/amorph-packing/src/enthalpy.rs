@@ -118,10 +118,13 @@ impl Objective for EnthalpyObjective<'_> {
         self.wall_block(&t, l, fl)
     }
     /// [`evaluate`](Self::evaluate) with FIRE's sums in the force pass, bitwise the same:
-    /// the kernel writes the disks' forces straight into FIRE's vector and each group's
-    /// hook scales them by L/L₀ (the same multiplication) and takes its chunk's sums. The
-    /// chunk that holds the wall's block (after the last disk) is summed once that block,
-    /// which needs the totals, is written.
+    /// the kernel reads the reduced positions and scales them by L/L₀ as it reads them
+    /// (the multiplication of [`place`](Self::place), which is not run: `x` is only
+    /// filled for a rebuild of the neighbour list), writes the disks' forces straight
+    /// into FIRE's vector, and each group's hook scales them by L/L₀ (the same
+    /// multiplication) and takes its chunk's sums. The chunk that holds the wall's block
+    /// (after the last disk) is summed once that block, which needs the totals, is
+    /// written.
     fn evaluate_fused(
         &mut self,
         y: &[f64],
@@ -139,10 +142,15 @@ impl Objective for EnthalpyObjective<'_> {
         // the chunk of coordinate 2n (the wall's u), and whether disks share it
         let wall_chunk = 2 * n / chunk;
         let shared = wall_chunk < groups;
-        let (l, lam) = self.place(y);
+        let l = self.r_out0 + y[2 * n];
+        let lam = l / self.r_out0;
+        self.ff.move_wall(l);
+        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
         let (fs, fl) = forces.split_at_mut(2 * n);
-        let t = self.ff.compute_grouped(
-            &self.x,
+        let t = self.ff.compute_grouped_scaled(
+            s,
+            lam,
+            &mut self.x,
             bytemuck::cast_slice_mut(fs),
             group,
             &mut out[..groups],
@@ -164,7 +172,8 @@ impl Objective for EnthalpyObjective<'_> {
     /// the positions). The wall's coordinate u is not in it: its stiffness is of the
     /// order of a disk's (module docs), and an uphill step of FIRE catches the rest.
     fn curvature_bound(&mut self, y: &[f64]) -> Option<f64> {
-        let lam = (self.r_out0 + y[2 * self.n()]) / self.r_out0;
+        // the fused evaluation does not place the disks
+        let (_, lam) = self.place(y);
         Some(lam * lam * self.ff.curvature_bound(&self.x))
     }
 }
