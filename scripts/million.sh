@@ -14,6 +14,10 @@
 #   rss.csv         resident memory sampled every 2 s: unix time, VmRSS in kB, stage
 #   stages.txt      per stage: wall time (timing.json) and peak sampled VmRSS
 #   log.txt         the cycle's progress
+# The preparation's FIRE takes N_delay PREP_N_DELAY (default 5: about two thirds of the
+# default 20's force evaluations at N = 80,000, docs/performance.md); PREP_N_DELAY= (empty)
+# leaves FIRE's default, as the run of 2026-12-25 was started (a resume needs the
+# parameters it started with).
 # Threads: RAYON_NUM_THREADS (default: all cores). N=… and EPS=… change the size and ε. Takes hours
 # on 2 cores (the initial relaxation alone took 75 min, 2026-12-25); AMORPH=… picks the binary.
 set -euo pipefail
@@ -26,8 +30,11 @@ EPS=${EPS:-0.05}
 mkdir -p "$DIR"
 resume=()
 [ -d "$DIR/run" ] && resume=(--resume)
+nd=()
+PREP_N_DELAY=${PREP_N_DELAY-5}
+[ -n "$PREP_N_DELAY" ] && nd=(--prep-n-delay "$PREP_N_DELAY")
 /usr/bin/time -v -o "$DIR/time-v.txt" "$BIN" cycle --n "${N:-1000000}" --pressure 0.41 \
-    --inflation "$EPS" --adaptive-dt-max --out "$DIR/run" "${resume[@]}" 2>>"$DIR/log.txt" &
+    --inflation "$EPS" --adaptive-dt-max "${nd[@]}" --out "$DIR/run" "${resume[@]}" 2>>"$DIR/log.txt" &
 tpid=$!
 sleep 1
 pid=$(pgrep -P "$tpid" | head -n 1 || true)

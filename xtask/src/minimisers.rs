@@ -53,7 +53,8 @@ pub struct MinimisersArgs {
     /// every 200 iterations, first trial step 10⁻³), cg-STEP (first trial step STEP); a
     /// suffix -hz on lbfgs-M or cg[-STEP] takes the Hager–Zhang line search instead of
     /// More–Thuente; newton (a shifted Newton method on the sparse Cholesky of the exact
-    /// Hessian) and fire-newton-F (FIRE down to F_max < F, then newton).
+    /// Hessian) and fire-newton-F (FIRE down to F_max < F, then newton). A suffix -ndK on
+    /// a FIRE method sets its N_delay to K (fire-adapt-nd5).
     #[arg(
         long,
         value_delimiter = ',',
@@ -85,6 +86,20 @@ enum Method {
 }
 
 fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method> {
+    // a FIRE method with the suffix -ndK takes N_delay = K (fire-adapt-nd5)
+    if let Some((head, k)) = name.rsplit_once("-nd")
+        && !k.is_empty()
+        && k.bytes().all(|b| b.is_ascii_digit())
+    {
+        let n_delay: u32 = k.parse()?;
+        return match method_by_name(head, f_tol, budget)? {
+            Method::Fire(p) => Ok(Method::Fire(FireParams { n_delay, ..p })),
+            Method::Jacobi(p, floor) => Ok(Method::Jacobi(FireParams { n_delay, ..p }, floor)),
+            _ => anyhow::bail!(
+                "method {name:?}: the suffix -ndK (N_delay K) is for FIRE methods only"
+            ),
+        };
+    }
     let fire = FireParams {
         f_tol,
         max_steps: budget,

@@ -341,6 +341,74 @@ fn the_adaptive_time_step_flag_reaches_fire() {
     );
 }
 
+/// `--n-delay` (pack) and `--prep-n-delay` (cycle) set FIRE's N_delay of the preparation:
+/// another trajectory, the same pressure within the tolerance; in a cycle the cycle's
+/// relaxations keep the default (recorded apart in the parameters); 0 is refused by name.
+#[test]
+fn the_preparation_n_delay_flag_reaches_its_fire_only() {
+    let d = dir("n-delay");
+    let pack = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "pack",
+            "--n",
+            "500",
+            "--pressure",
+            "0.41",
+            "--seed",
+            "2",
+            "-q",
+        ];
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["-o", out.to_str().unwrap()]);
+        amorph(&a)
+    };
+    let read = |out: &Path| amorph_io::read_any(out, None).unwrap().config;
+    let (plain, five) = (d.join("plain.cbor"), d.join("five.cbor"));
+    assert!(pack(&plain, &[]).status.success());
+    let o = pack(&five, &["--n-delay", "5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (read(&plain), read(&five));
+    assert_ne!(a.pos, b.pos, "N_delay changes the trajectory");
+    let p = amorph_contact::observe(&b, amorph_contact::ContactParams::default())
+        .unwrap()
+        .0
+        .pressure;
+    assert!((p - 0.41).abs() <= 0.01 * 0.41, "P = {p}");
+    let o = pack(&d.join("zero.cbor"), &["--n-delay", "0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--n-delay"), "{err}");
+
+    let out = d.join("run");
+    let o = amorph(&[
+        "cycle",
+        "--n",
+        "200",
+        "--pressure",
+        "30",
+        "--seed",
+        "4",
+        "--inflation",
+        "0.05",
+        "--prep-n-delay",
+        "5",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let res: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(
+        res["params"]["pack"]["fire"]["n_delay"], 5,
+        "the preparation's"
+    );
+    assert_eq!(
+        res["params"]["fire"]["n_delay"],
+        amorph_fire::FireParams::default().n_delay,
+        "the cycle's relaxations keep theirs"
+    );
+}
+
 /// `amorph pack` killed (kill -9) in the middle of its preparation resumes with
 /// `--resume` from its partial file to the packing of an uninterrupted run; without
 /// `--resume`, or with other parameters, the partial file is refused by name and kept.

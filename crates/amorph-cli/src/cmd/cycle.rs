@@ -64,6 +64,12 @@ pub struct CycleArgs {
     /// `--adaptive-dt-max[=FRACTION]`.
     #[command(flatten)]
     pub adaptive: common::AdaptiveDtArg,
+    /// FIRE's N_delay in the preparation only (the cycle's relaxations keep theirs): 5
+    /// took 0.65–0.93 of the default 20's force evaluations to prepare N = 80,000 at
+    /// P = 0.41 with --adaptive-dt-max (docs/performance.md); another trajectory, so
+    /// other packings [default: the run file's `[pack.fire]`, else 20].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub prep_n_delay: Option<u32>,
     /// After each radius change, run damped MD (a = F − γv) for this long before FIRE
     /// (inertial relaxation; default: FIRE alone).
     #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = common::positive_f64)]
@@ -126,6 +132,13 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
     }
     if let Some(w) = args.wall_reff {
         p.pack.contact.wall_reff = w.into();
+    }
+    if let Some(k) = args.prep_n_delay {
+        // the cycle's relaxations keep the FIRE they had (`pack.fire`'s, unless set apart)
+        if p.fire.is_none() {
+            p.fire = Some(p.pack.fire.clone());
+        }
+        p.pack.fire.n_delay = k;
     }
     let tol = match p.pack.target {
         Target::Pressure { rel_tol, .. } => rel_tol,

@@ -57,6 +57,12 @@ pub struct PackArgs {
     /// `--adaptive-dt-max[=FRACTION]`.
     #[command(flatten)]
     pub adaptive: common::AdaptiveDtArg,
+    /// FIRE's N_delay (downhill steps before the time step grows, default 20): 5 took
+    /// 0.65–0.93 of the default's force evaluations to prepare N = 80,000 at P = 0.41
+    /// with --adaptive-dt-max (docs/performance.md); another trajectory, so another
+    /// packing.
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub n_delay: Option<u32>,
     /// Radius of the central disk.
     #[arg(long, value_name = "R", default_value_t = 0.65, allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub r_in: f64,
@@ -118,6 +124,9 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
         ..PackParams::default()
     };
     args.prep.apply(&mut params);
+    if let Some(k) = args.n_delay {
+        params.fire.n_delay = k;
+    }
     let format = common::output_format(&args.output, args.to)?;
     // everything is checked before the work: the parameters, the memory, the output
     params.validate().map_err(|e| {
