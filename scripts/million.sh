@@ -14,8 +14,8 @@
 #   rss.csv         resident memory sampled every 2 s: unix time, VmRSS in kB, stage
 #   stages.txt      per stage: wall time (timing.json) and peak sampled VmRSS
 #   log.txt         the cycle's progress
-# The preparation's FIRE takes N_delay PREP_N_DELAY (default 5: about two thirds of the
-# default 20's force evaluations at N = 80,000, docs/performance.md); PREP_N_DELAY= (empty)
+# The preparation's FIRE takes N_delay PREP_N_DELAY (default 5: a median 0.79 of the
+# default 20's force evaluations at N = 80,000 over 4 seeds, docs/performance.md); PREP_N_DELAY= (empty)
 # leaves FIRE's default, as the run of 2026-12-25 was started (a resume needs the
 # parameters it started with).
 # Threads: RAYON_NUM_THREADS (default: all cores). N=… and EPS=… change the size and ε. Takes hours

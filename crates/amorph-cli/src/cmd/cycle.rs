@@ -65,9 +65,10 @@ pub struct CycleArgs {
     #[command(flatten)]
     pub adaptive: common::AdaptiveDtArg,
     /// FIRE's N_delay in the preparation only (the cycle's relaxations keep theirs): 5
-    /// took 0.65–0.93 of the default 20's force evaluations to prepare N = 80,000 at
-    /// P = 0.41 with --adaptive-dt-max (docs/performance.md); another trajectory, so
-    /// other packings [default: the run file's `[pack.fire]`, else 20].
+    /// took a median 0.79 (0.62–1.05, 4 seeds) of the default 20's force evaluations to
+    /// prepare N = 80,000 at P = 0.41 with --adaptive-dt-max (docs/performance.md);
+    /// another trajectory, so other packings [default: the run file's `[pack.fire]`,
+    /// else 20].
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub prep_n_delay: Option<u32>,
     /// After each radius change, run damped MD (a = F − γv) for this long before FIRE

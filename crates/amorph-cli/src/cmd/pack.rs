@@ -57,10 +57,10 @@ pub struct PackArgs {
     /// `--adaptive-dt-max[=FRACTION]`.
     #[command(flatten)]
     pub adaptive: common::AdaptiveDtArg,
-    /// FIRE's N_delay (downhill steps before the time step grows, default 20): 5 took
-    /// 0.65–0.93 of the default's force evaluations to prepare N = 80,000 at P = 0.41
-    /// with --adaptive-dt-max (docs/performance.md); another trajectory, so another
-    /// packing.
+    /// FIRE's N_delay (downhill steps before the time step grows, default 20): 5 took a
+    /// median 0.79 (0.62–1.05, 4 seeds) of the default's force evaluations to prepare
+    /// N = 80,000 at P = 0.41 with --adaptive-dt-max (docs/performance.md); another
+    /// trajectory, so another packing.
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub n_delay: Option<u32>,
     /// Radius of the central disk.
