@@ -275,6 +275,23 @@ fn the_pressure_search_method_is_chosen_by_flag_and_run_file() {
     assert_eq!(res["params"]["pack"]["pressure_search"], "Enthalpy");
 }
 
+/// `amorph pack --n 500 --pressure 0.41 --seed 2 -q EXTRA -o OUT`.
+fn pack_500(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut a = vec![
+        "pack",
+        "--n",
+        "500",
+        "--pressure",
+        "0.41",
+        "--seed",
+        "2",
+        "-q",
+    ];
+    a.extend_from_slice(extra);
+    a.extend_from_slice(&["-o", out.to_str().unwrap()]);
+    amorph(&a)
+}
+
 /// `--adaptive-dt-max` as a user gives it: bare (0.9) before the input file without taking
 /// it for its value, `=F` with a fraction; it changes the FIRE trajectory (another
 /// relaxed state, the same pressure within the tolerance); a fraction outside (0, 1) is
@@ -284,19 +301,7 @@ fn the_adaptive_time_step_flag_reaches_fire() {
     let d = dir("adaptive");
     let (fixed, adapt) = (d.join("fixed.cbor"), d.join("adapt.cbor"));
     let pack = |out: &Path, extra: &[&str]| {
-        let mut a = vec![
-            "pack",
-            "--n",
-            "500",
-            "--pressure",
-            "0.41",
-            "--seed",
-            "2",
-            "-q",
-        ];
-        a.extend_from_slice(extra);
-        a.extend_from_slice(&["-o", out.to_str().unwrap()]);
-        let o = amorph(&a);
+        let o = pack_500(out, extra);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         amorph_io::read_any(out, None).unwrap().config
     };
@@ -347,21 +352,7 @@ fn the_adaptive_time_step_flag_reaches_fire() {
 #[test]
 fn the_preparation_n_delay_flag_reaches_its_fire_only() {
     let d = dir("n-delay");
-    let pack = |out: &Path, extra: &[&str]| {
-        let mut a = vec![
-            "pack",
-            "--n",
-            "500",
-            "--pressure",
-            "0.41",
-            "--seed",
-            "2",
-            "-q",
-        ];
-        a.extend_from_slice(extra);
-        a.extend_from_slice(&["-o", out.to_str().unwrap()]);
-        amorph(&a)
-    };
+    let pack = pack_500;
     let read = |out: &Path| amorph_io::read_any(out, None).unwrap().config;
     let (plain, five) = (d.join("plain.cbor"), d.join("five.cbor"));
     assert!(pack(&plain, &[]).status.success());

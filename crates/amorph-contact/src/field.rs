@@ -131,11 +131,37 @@ fn half_stream<const LOCAL: bool, const SCALED: bool>(
     (e[0] + e[1], v[0] + v[1])
 }
 
+/// One chunk of [`Kernel::Half`] (its disks `pch`, at `scale ·` them when `SCALED`): the
+/// pair forces into `fch`, and (energy, virial, max squared move since the list was
+/// built).
+#[inline(always)]
+fn half_chunk<const SCALED: bool>(
+    lch: &crate::neighbour::ChunkList,
+    pch: &[DVec2],
+    pos: &[DVec2],
+    ref_pos: &[DVec2],
+    scale: f64,
+    fch: &mut [DVec2],
+) -> (f64, f64, f64) {
+    let at = |q: DVec2| if SCALED { q * scale } else { q };
+    let moved = pch
+        .iter()
+        .zip(ref_pos)
+        .fold(0.0f64, |m, (a, b)| m.max((at(*a) - *b).length_squared()));
+    fch.fill(DVec2::ZERO);
+    let (e1, v1) = half_stream::<true, SCALED>(&lch.loc_ij, &lch.loc_coef, pch, pos, scale, fch);
+    let (e2, v2) = half_stream::<false, SCALED>(&lch.rem_ij, &lch.rem_coef, pch, pos, scale, fch);
+    // the coefficients carry k_n; local pairs seen once, remote ones twice
+    (0.4 * e1 + 0.2 * e2, v1 + 0.5 * v2, moved)
+}
+
 /// Disks per parallel task of [`place`] (elementwise: the same bits for any thread count).
 const PLACE_MIN: usize = 4096;
 
-/// `placed[i] = reduced[i] * scale`, resized to fit.
-fn place(reduced: &[DVec2], scale: f64, placed: &mut Vec<DVec2>) {
+/// `placed[i] = reduced[i] * scale`, resized to fit: the positions
+/// [`ForceField::compute_grouped_scaled`] evaluates at, placed (in parallel; the same
+/// bits for any thread count).
+pub fn place(reduced: &[DVec2], scale: f64, placed: &mut Vec<DVec2>) {
     placed.resize(reduced.len(), DVec2::ZERO);
     placed
         .par_iter_mut()
@@ -849,25 +875,10 @@ impl<T: Send> Region<'_, T> {
         match self.kernel {
             Kernel::Half => {
                 let pch = &pos[base..base + fch.len()];
-                fch.fill(DVec2::ZERO);
-                let (moved, (e1, v1), (e2, v2)) = match self.scale {
-                    None => (
-                        pch.iter()
-                            .zip(ref_pos)
-                            .fold(0.0f64, |m, (a, b)| m.max((*a - *b).length_squared())),
-                        half_stream::<true, false>(&lch.loc_ij, &lch.loc_coef, pch, pos, 1.0, fch),
-                        half_stream::<false, false>(&lch.rem_ij, &lch.rem_coef, pch, pos, 1.0, fch),
-                    ),
-                    Some(sc) => (
-                        pch.iter()
-                            .zip(ref_pos)
-                            .fold(0.0f64, |m, (a, b)| m.max((*a * sc - *b).length_squared())),
-                        half_stream::<true, true>(&lch.loc_ij, &lch.loc_coef, pch, pos, sc, fch),
-                        half_stream::<false, true>(&lch.rem_ij, &lch.rem_coef, pch, pos, sc, fch),
-                    ),
-                };
-                // the coefficients carry k_n; local pairs seen once, remote ones twice
-                (0.4 * e1 + 0.2 * e2, v1 + 0.5 * v2, moved)
+                match self.scale {
+                    None => half_chunk::<false>(lch, pch, pos, ref_pos, 1.0, fch),
+                    Some(sc) => half_chunk::<true>(lch, pch, pos, ref_pos, sc, fch),
+                }
             }
             Kernel::Radii => {
                 debug_assert!(

@@ -70,7 +70,7 @@ mod params;
 pub use annulus::{Annulus, touches_central, touches_wall};
 pub use config::{Config, ContactError};
 pub use damped::{DISK_MASS, NormalDamping};
-pub use field::{CURVATURE_BOUND_DT_FRACTION, ForceField, Totals};
+pub use field::{CURVATURE_BOUND_DT_FRACTION, ForceField, Totals, place};
 pub use hertz::{hertz_energy, hertz_force};
 pub use hessian::Hessian;
 pub use neighbour::{CHUNK, ListState, NeighbourList};

@@ -271,6 +271,30 @@ fn bitwise_identical_for_any_thread_count() {
     );
 }
 
+/// A hash of the bits of a force array.
+fn bits(f: &[DVec2]) -> u64 {
+    f.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
+        (h ^ v.x.to_bits()).wrapping_mul(0x100_0000_01b3) ^ v.y.to_bits().rotate_left(17)
+    })
+}
+
+/// The bits of every total.
+fn totals_bits(t: &amorph_contact::Totals) -> [u64; 10] {
+    [
+        t.energy,
+        t.virial,
+        t.wall_force,
+        t.inner_force,
+        t.wall_force_vec.x,
+        t.wall_force_vec.y,
+        t.inner_force_vec.x,
+        t.inner_force_vec.y,
+        t.wall_moment,
+        t.wall_de_dr_out,
+    ]
+    .map(f64::to_bits)
+}
+
 /// `compute_grouped` is `compute` to the bit (forces and every total) for any group size,
 /// kernel and thread count, and each group's hook sees that group's final forces (its
 /// central-disk and wall terms included: the disks are in random order, so the rim
@@ -281,26 +305,6 @@ fn grouped_evaluation_is_compute_to_the_bit_and_hooks_see_final_forces() {
     let n = 5000;
     let cfg = random_config(n, 5, (n as f64).sqrt() * 0.95);
     let q = ForceField::GROUP_QUANTUM;
-    let bits = |f: &[DVec2]| {
-        f.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
-            (h ^ v.x.to_bits()).wrapping_mul(0x100_0000_01b3) ^ v.y.to_bits().rotate_left(17)
-        })
-    };
-    let totals_bits = |t: &amorph_contact::Totals| {
-        [
-            t.energy,
-            t.virial,
-            t.wall_force,
-            t.inner_force,
-            t.wall_force_vec.x,
-            t.wall_force_vec.y,
-            t.inner_force_vec.x,
-            t.inner_force_vec.y,
-            t.wall_moment,
-            t.wall_de_dr_out,
-        ]
-        .map(f64::to_bits)
-    };
     for kernel in [Kernel::Half, Kernel::Radii] {
         let mut ff = ForceField::new(&cfg, ContactParams::default()).unwrap();
         ff.set_kernel(kernel);
@@ -362,26 +366,6 @@ fn scaled_evaluation_is_the_placed_one_to_the_bit() {
     let n = 5000;
     let cfg = random_config(n, 9, (n as f64).sqrt() * 0.95);
     let group = 2 * ForceField::GROUP_QUANTUM;
-    let bits = |f: &[DVec2]| {
-        f.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
-            (h ^ v.x.to_bits()).wrapping_mul(0x100_0000_01b3) ^ v.y.to_bits().rotate_left(17)
-        })
-    };
-    let totals_bits = |t: &amorph_contact::Totals| {
-        [
-            t.energy,
-            t.virial,
-            t.wall_force,
-            t.inner_force,
-            t.wall_force_vec.x,
-            t.wall_force_vec.y,
-            t.inner_force_vec.x,
-            t.inner_force_vec.y,
-            t.wall_moment,
-            t.wall_de_dr_out,
-        ]
-        .map(f64::to_bits)
-    };
     // the reduced positions of the run's evaluations and their scales: small moves, a
     // move past half the skin (a rebuild), a wall moved out (another)
     let mut rng = rand_pcg::Pcg64::seed_from_u64(31);

@@ -79,17 +79,17 @@ impl EnthalpyObjective<'_> {
     /// The disks at `y`'s reduced positions scaled to its wall radius, the wall moved
     /// there: returns (L, L/L₀).
     fn place(&mut self, y: &[f64]) -> (f64, f64) {
+        let (l, lam, s) = self.wall(y);
+        amorph_contact::place(s, lam, &mut self.x);
+        (l, lam)
+    }
+
+    /// `y`'s wall radius L, L/L₀ and reduced positions, the wall moved there.
+    fn wall<'y>(&mut self, y: &'y [f64]) -> (f64, f64, &'y [DVec2]) {
         let n = self.n();
         let l = self.r_out0 + y[2 * n];
-        let lam = l / self.r_out0;
-        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
-        self.x
-            .par_iter_mut()
-            .with_min_len(PAR_MIN)
-            .zip(s.par_iter())
-            .for_each(|(x, s)| *x = *s * lam);
         self.ff.move_wall(l);
-        (l, lam)
+        (l, l / self.r_out0, bytemuck::cast_slice(&y[..2 * n]))
     }
 
     /// The wall's block of the forces (`fl`: −∂H/∂L and 0) from the totals at wall radius
@@ -142,10 +142,7 @@ impl Objective for EnthalpyObjective<'_> {
         // the chunk of coordinate 2n (the wall's u), and whether disks share it
         let wall_chunk = 2 * n / chunk;
         let shared = wall_chunk < groups;
-        let l = self.r_out0 + y[2 * n];
-        let lam = l / self.r_out0;
-        self.ff.move_wall(l);
-        let s: &[DVec2] = bytemuck::cast_slice(&y[..2 * n]);
+        let (l, lam, s) = self.wall(y);
         let (fs, fl) = forces.split_at_mut(2 * n);
         let t = self.ff.compute_grouped_scaled(
             s,
