@@ -54,7 +54,8 @@ pub struct MinimisersArgs {
     /// suffix -hz on lbfgs-M or cg[-STEP] takes the Hager–Zhang line search instead of
     /// More–Thuente; newton (a shifted Newton method on the sparse Cholesky of the exact
     /// Hessian) and fire-newton-F (FIRE down to F_max < F, then newton). A suffix -ndK on
-    /// a FIRE method sets its N_delay to K (fire-adapt-nd5).
+    /// a FIRE method sets its N_delay to K (fire-adapt-nd5), -rrK its regional restarts
+    /// over K disks (fire-adapt-rr1024).
     #[arg(
         long,
         value_delimiter = ',',
@@ -86,19 +87,29 @@ enum Method {
 }
 
 fn method_by_name(name: &str, f_tol: f64, budget: u64) -> anyhow::Result<Method> {
-    // a FIRE method with the suffix -ndK takes N_delay = K (fire-adapt-nd5)
-    if let Some((head, k)) = name.rsplit_once("-nd")
-        && !k.is_empty()
-        && k.bytes().all(|b| b.is_ascii_digit())
-    {
-        let n_delay: u32 = k.parse()?;
-        return match method_by_name(head, f_tol, budget)? {
-            Method::Fire(p) => Ok(Method::Fire(FireParams { n_delay, ..p })),
-            Method::Jacobi(p, floor) => Ok(Method::Jacobi(FireParams { n_delay, ..p }, floor)),
-            _ => anyhow::bail!(
-                "method {name:?}: the suffix -ndK (N_delay K) is for FIRE methods only"
-            ),
-        };
+    // a FIRE method with the suffix -ndK takes N_delay = K (fire-adapt-nd5), with -rrK
+    // regional restarts over K disks (fire-adapt-rr1024)
+    for (suffix, what) in [("-nd", "N_delay K"), ("-rr", "restart regions of K disks")] {
+        if let Some((head, k)) = name.rsplit_once(suffix)
+            && !k.is_empty()
+            && k.bytes().all(|b| b.is_ascii_digit())
+        {
+            let k: u32 = k.parse()?;
+            let set = |p: FireParams| match suffix {
+                "-nd" => FireParams { n_delay: k, ..p },
+                _ => FireParams {
+                    restart_region: Some(k),
+                    ..p
+                },
+            };
+            return match method_by_name(head, f_tol, budget)? {
+                Method::Fire(p) => Ok(Method::Fire(set(p))),
+                Method::Jacobi(p, floor) => Ok(Method::Jacobi(set(p), floor)),
+                _ => anyhow::bail!(
+                    "method {name:?}: the suffix {suffix}K ({what}) is for FIRE methods only"
+                ),
+            };
+        }
     }
     let fire = FireParams {
         f_tol,
@@ -621,5 +632,25 @@ mod tests {
             assert!(!dir.exists(), "{a:?} created {}", dir.display());
         }
         assert!(check_args(&parse(&[])).is_ok());
+    }
+
+    /// The suffixes -ndK and -rrK set N_delay and the restart regions on any FIRE
+    /// method, in either order, and are refused on the others by name.
+    #[test]
+    fn fire_suffixes_set_their_parameter() {
+        let fire = |name| match method_by_name(name, 1e-6, 100).unwrap() {
+            Method::Fire(p) | Method::Jacobi(p, _) => p,
+            _ => panic!("{name} is a FIRE method"),
+        };
+        let base = fire("fire-adapt");
+        assert_eq!(base.restart_region, None);
+        for name in ["fire-adapt-nd5-rr1024", "fire-adapt-rr1024-nd5"] {
+            let p = fire(name);
+            assert_eq!((p.n_delay, p.restart_region), (5, Some(1024)), "{name}");
+            assert_eq!(p.adaptive_dt_max, base.adaptive_dt_max, "{name}");
+        }
+        assert_eq!(fire("fire-jacobi-0.2-rr64").restart_region, Some(64));
+        let e = method_by_name("lbfgs-10-rr64", 1e-6, 100).err().unwrap();
+        assert!(e.to_string().contains("-rrK"), "{e}");
     }
 }

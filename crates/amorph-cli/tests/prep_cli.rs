@@ -346,58 +346,67 @@ fn the_adaptive_time_step_flag_reaches_fire() {
     );
 }
 
-/// `--n-delay` (pack) and `--prep-n-delay` (cycle) set FIRE's N_delay of the preparation:
-/// another trajectory, the same pressure within the tolerance; in a cycle the cycle's
-/// relaxations keep the default (recorded apart in the parameters); 0 is refused by name.
+/// `--n-delay` and `--restart-region` (pack) and `--prep-n-delay` and
+/// `--prep-restart-region` (cycle) set FIRE's N_delay and regional restarts of the
+/// preparation: another trajectory, the same pressure within the tolerance; in a cycle
+/// the cycle's relaxations keep the default FIRE (recorded apart in the parameters); 0 is
+/// refused by name.
 #[test]
-fn the_preparation_n_delay_flag_reaches_its_fire_only() {
-    let d = dir("n-delay");
-    let pack = pack_500;
+fn the_preparation_fire_flags_reach_its_fire_only() {
+    let d = dir("prep-fire");
     let read = |out: &Path| amorph_io::read_any(out, None).unwrap().config;
-    let (plain, five) = (d.join("plain.cbor"), d.join("five.cbor"));
-    assert!(pack(&plain, &[]).status.success());
-    let o = pack(&five, &["--n-delay", "5"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (a, b) = (read(&plain), read(&five));
-    assert_ne!(a.pos, b.pos, "N_delay changes the trajectory");
-    let p = amorph_contact::observe(&b, amorph_contact::ContactParams::default())
-        .unwrap()
-        .0
-        .pressure;
-    assert!((p - 0.41).abs() <= 0.01 * 0.41, "P = {p}");
-    let o = pack(&d.join("zero.cbor"), &["--n-delay", "0"]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("--n-delay"), "{err}");
+    let plain = d.join("plain.cbor");
+    assert!(pack_500(&plain, &[]).status.success());
+    let default = serde_json::to_value(amorph_fire::FireParams::default()).unwrap();
+    for (flag, key, value) in [
+        ("n-delay", "n_delay", 5),
+        ("restart-region", "restart_region", 64),
+    ] {
+        let (pack_flag, v) = (format!("--{flag}"), value.to_string());
+        let set = d.join(format!("{key}.cbor"));
+        let o = pack_500(&set, &[&pack_flag, &v]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let (a, b) = (read(&plain), read(&set));
+        assert_ne!(a.pos, b.pos, "{pack_flag} changes the trajectory");
+        let p = amorph_contact::observe(&b, amorph_contact::ContactParams::default())
+            .unwrap()
+            .0
+            .pressure;
+        assert!((p - 0.41).abs() <= 0.01 * 0.41, "{pack_flag}: P = {p}");
+        let o = pack_500(&d.join("zero.cbor"), &[&pack_flag, "0"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(&pack_flag), "{err}");
 
-    let out = d.join("run");
-    let o = amorph(&[
-        "cycle",
-        "--n",
-        "200",
-        "--pressure",
-        "30",
-        "--seed",
-        "4",
-        "--inflation",
-        "0.05",
-        "--prep-n-delay",
-        "5",
-        "-q",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let res: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
-    assert_eq!(
-        res["params"]["pack"]["fire"]["n_delay"], 5,
-        "the preparation's"
-    );
-    assert_eq!(
-        res["params"]["fire"]["n_delay"],
-        amorph_fire::FireParams::default().n_delay,
-        "the cycle's relaxations keep theirs"
-    );
+        let out = d.join(format!("run-{key}"));
+        let cycle_flag = format!("--prep-{flag}");
+        let o = amorph(&[
+            "cycle",
+            "--n",
+            "200",
+            "--pressure",
+            "30",
+            "--seed",
+            "4",
+            "--inflation",
+            "0.05",
+            &cycle_flag,
+            &v,
+            "-q",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let res: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+        assert_eq!(
+            res["params"]["pack"]["fire"][key], value,
+            "{cycle_flag}: the preparation's"
+        );
+        assert_eq!(
+            res["params"]["fire"], default,
+            "{cycle_flag}: the cycle's relaxations keep theirs"
+        );
+    }
 }
 
 /// `amorph pack` killed (kill -9) in the middle of its preparation resumes with

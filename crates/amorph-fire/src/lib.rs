@@ -44,6 +44,14 @@
 //!   where each block's total move in this step (including the correction) is capped at
 //!   `max_displacement` by scaling that block's move and velocity.
 //!
+//! With [`FireParams::restart_region`] the uphill step restarts by region: the
+//! coordinates are cut into fixed regions of that many blocks, each region's own power
+//! `P_r = F·v` is summed, and only the regions with `P_r ≤ 0` are corrected and zeroed.
+//! The step is the global restart's (`dt`, `α` reset, `v ← dt F` after the mixing), and a
+//! region with `P_r > 0` keeps `(1 − α) v` on top of it, uncorrected. In a large packing
+//! an uphill step is most often one rearrangement somewhere, and the global restart
+//! stops every other part of the packing with it (docs/performance.md, session 29).
+//!
 //! With [`FireParams::adaptive_dt_max`], `dt_max` itself follows the problem's curvature
 //! bound ([`Objective::curvature_bound`]): every few steps it is set to a fraction of the
 //! stable step 2/√λ (never below the fixed `dt_max`), so that a soft problem takes longer
@@ -300,6 +308,15 @@ pub struct FireParams {
     /// files of runs without it are unchanged.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub adaptive_dt_max: Option<AdaptiveDtMax>,
+    /// Regional restarts: on an uphill step (P ≤ 0), cut the coordinates into regions of
+    /// this many blocks (for disks: this many consecutive disks, a compact patch in
+    /// amorph's spatial order) and restart only the regions whose own power F·v is
+    /// ≤ 0; a region still going downhill keeps (1 − α) of its velocity on top of the
+    /// restart's `dt F`. `dt` and `α` change as on any uphill step. `None` (the default): FIRE
+    /// 2.0's global restart, every velocity zeroed. Not written when `None`, so
+    /// parameter files of runs without it are unchanged. See the module docs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub restart_region: Option<u32>,
 }
 
 impl Default for FireParams {
@@ -320,6 +337,7 @@ impl Default for FireParams {
             f_tol: 1e-6,
             max_steps: 1_000_000,
             adaptive_dt_max: None,
+            restart_region: None,
         }
     }
 }
@@ -375,6 +393,12 @@ impl FireParams {
             if a.every == 0 {
                 return bad("adaptive_dt_max.every", "must be ≥ 1");
             }
+        }
+        if self.restart_region == Some(0) {
+            return bad(
+                "restart_region",
+                "must be ≥ 1 block (use None for FIRE's global restart)",
+            );
         }
         Ok(())
     }
@@ -677,6 +701,9 @@ impl<'p> Fire<'p> {
         let layout = Layout::new(n, block);
         let mut partials = vec![Sums::default(); layout.n_chunks];
         let mut fused = vec![ChunkSums::default(); layout.n_chunks];
+        // each region's sums on an uphill step with regional restarts (allocated at the
+        // first one)
+        let mut regions: Vec<Sums> = Vec::new();
         let cap = params.max_displacement.unwrap_or(f64::INFINITY);
         let f = &mut self.f;
         let FireState {
@@ -820,8 +847,20 @@ impl<'p> Fire<'p> {
                 };
                 (0.0, c)
             };
+            // Regional restarts: on an uphill step, the regions whose own power is
+            // positive keep their velocities.
+            let region = match params.restart_region {
+                Some(r) if keep_v == 0.0 => {
+                    let len = (r as usize).saturating_mul(block).min(n);
+                    kernels::region_sums(&layout, len, f, v, &mut regions);
+                    Some(len)
+                }
+                _ => None,
+            };
             // v' = keep_v·v + dt F, with |v'|² from the pass-A sums (no extra pass);
-            // mixing v'' = (1−α) v' + α |v'| F/|F| = c_v v + c_f F.
+            // mixing v'' = (1−α) v' + α |v'| F/|F| = c_v v + c_f F. (With regional
+            // restarts the mixing is the global restart's, v'' = dt F, and a kept region
+            // adds (1−α) v to it.)
             let vp2 = keep_v * (s.v2 + 2.0 * *dt * s.p) + *dt * *dt * s.f2;
             let beta = if s.f2 > 0.0 {
                 *alpha * (vp2.max(0.0) / s.f2).sqrt()
@@ -835,7 +874,17 @@ impl<'p> Fire<'p> {
                 c_corr,
                 cap,
             };
-            *capped_moves += kernels::pass_b(&layout, x, v, f, &u);
+            *capped_moves += match region {
+                None => kernels::pass_b(&layout, x, v, f, &u),
+                Some(len) => {
+                    let kept = Update {
+                        c_v: 1.0 - *alpha,
+                        c_corr: 0.0,
+                        ..u
+                    };
+                    kernels::pass_b_regions(&layout, len, x, v, f, (&u, &kept), &regions)
+                }
+            };
             *steps += 1;
             obj.moved(x);
         }

@@ -136,15 +136,19 @@ proptest! {
 // ---------------------------------------------------------------- algorithm fidelity
 
 /// Plain, unfused FIRE 2.0 (Guénolé et al. 2020, Alg. 2, semi-implicit Euler), written
-/// independently of the crate's kernels. Returns x after `max_steps` steps (or at
-/// convergence), dt, and the uphill count.
-fn reference_fire(obj: &mut dyn Objective, x: &mut [f64], p: &FireParams) -> (f64, u64, u64) {
+/// independently of the crate's kernels, with the regional restart of
+/// `FireParams::restart_region` (an uphill step zeroes and corrects only the regions of
+/// that many blocks whose own F·v ≤ 0, and mixes as the global restart does). Returns x after `max_steps` steps (or at
+/// convergence), dt, the uphill count and the number of regions that kept their velocity
+/// on an uphill step.
+fn reference_fire(obj: &mut dyn Objective, x: &mut [f64], p: &FireParams) -> (f64, u64, u64, u64) {
     let n = x.len();
     let b = obj.block();
     let mut v = vec![0.0; n];
     let mut f = vec![0.0; n];
     let (mut dt, mut alpha) = (p.dt_start, p.alpha_start);
-    let (mut npos, mut uphill) = (0u32, 0u64);
+    let (mut npos, mut uphill, mut kept) = (0u32, 0u64, 0u64);
+    let region = p.restart_region.map_or(n, |r| (r as usize * b).min(n));
     for step in 0..p.max_steps {
         obj.evaluate(x, &mut f);
         let fmax = f
@@ -152,9 +156,10 @@ fn reference_fire(obj: &mut dyn Objective, x: &mut [f64], p: &FireParams) -> (f6
             .map(|c| c.iter().map(|a| a * a).sum::<f64>().sqrt())
             .fold(0.0, f64::max);
         if fmax < p.f_tol {
-            return (dt, step, uphill);
+            return (dt, step, uphill, kept);
         }
         let x_start = x.to_vec();
+        let mut restart = false;
         let pw: f64 = f.iter().zip(&v).map(|(a, b)| a * b).sum();
         if pw > 0.0 {
             npos += 1;
@@ -165,24 +170,39 @@ fn reference_fire(obj: &mut dyn Objective, x: &mut [f64], p: &FireParams) -> (f6
         } else {
             npos = 0;
             uphill += 1;
+            restart = true;
             if !(p.initial_delay && step + 1 < u64::from(p.n_delay)) {
                 if dt * p.f_dec >= p.dt_min {
                     dt *= p.f_dec;
                 }
                 alpha = p.alpha_start;
             }
-            if p.uphill_correction {
-                for i in 0..n {
-                    x[i] -= 0.5 * dt * v[i];
+            for lo in (0..n).step_by(region) {
+                let r = lo..(lo + region).min(n);
+                let pr: f64 = r.clone().map(|i| f[i] * v[i]).sum();
+                if p.restart_region.is_some() && pr > 0.0 {
+                    kept += 1;
+                    continue;
+                }
+                for i in r {
+                    if p.uphill_correction {
+                        x[i] -= 0.5 * dt * v[i];
+                    }
+                    v[i] = 0.0;
                 }
             }
-            v.fill(0.0);
         }
         for i in 0..n {
             v[i] += dt * f[i];
         }
-        let vn = v.iter().map(|a| a * a).sum::<f64>().sqrt();
         let fnorm = f.iter().map(|a| a * a).sum::<f64>().sqrt();
+        // the mixing's |v|: after a restart, that of v = dt F (the regions kept going
+        // are not in it)
+        let vn = if restart {
+            dt * fnorm
+        } else {
+            v.iter().map(|a| a * a).sum::<f64>().sqrt()
+        };
         for i in 0..n {
             v[i] = (1.0 - alpha) * v[i] + alpha * vn * f[i] / fnorm;
             x[i] += dt * v[i];
@@ -204,12 +224,21 @@ fn reference_fire(obj: &mut dyn Objective, x: &mut [f64], p: &FireParams) -> (f6
             }
         }
     }
-    (dt, p.max_steps, uphill)
+    (dt, p.max_steps, uphill, kept)
 }
 
+/// The crate's FIRE is the textbook algorithm, step by step, with and without the
+/// displacement cap, and with regional restarts of 1 and 2 blocks (the runs keep some
+/// regions' velocities on uphill steps), or of more blocks than there are (FIRE 2.0's
+/// global restart, to the bit).
 #[test]
 fn follows_textbook_fire2_step_by_step() {
-    for cap in [None, Some(0.02)] {
+    for (cap, region) in [
+        (None, None),
+        (Some(0.02), None),
+        (None, Some(1)),
+        (Some(0.02), Some(2)),
+    ] {
         let start = vec![-1.2, 1.0, 0.0, 0.0, 2.0, 3.0, 0.5, -0.5, 1.5, 1.0];
         let p = FireParams {
             dt_start: 0.01,
@@ -218,17 +247,23 @@ fn follows_textbook_fire2_step_by_step() {
             n_delay: 5,
             max_displacement: cap,
             max_steps: 400,
+            restart_region: region,
             ..FireParams::default()
         };
         let mut x_ref = start.clone();
-        let (dt_ref, steps_ref, uphill_ref) = reference_fire(&mut Rosenbrock, &mut x_ref, &p);
+        let (dt_ref, steps_ref, uphill_ref, kept) = reference_fire(&mut Rosenbrock, &mut x_ref, &p);
+        assert_eq!(
+            kept > 0,
+            region.is_some(),
+            "regional restarts must keep some regions going (cap {cap:?}, region {region:?})"
+        );
         let mut x = start.clone();
         let r = match minimize(&mut Rosenbrock, &mut x, &p) {
             Err(FireError::NotConverged { report, .. }) => *report,
             other => panic!("expected NotConverged after 400 steps, got {other:?}"),
         };
         assert_eq!(r.steps, steps_ref);
-        assert_eq!(r.uphill_steps, uphill_ref, "cap {cap:?}");
+        assert_eq!(r.uphill_steps, uphill_ref, "cap {cap:?}, region {region:?}");
         assert!(r.uphill_steps > 3, "the run must exercise restarts");
         if cap.is_some() {
             assert!(r.capped_moves > 0, "the run must exercise the cap");
@@ -237,12 +272,40 @@ fn follows_textbook_fire2_step_by_step() {
         for i in 0..x.len() {
             assert!(
                 (x[i] - x_ref[i]).abs() < 1e-9,
-                "cap {cap:?}, coordinate {i}: {} vs reference {}",
+                "cap {cap:?}, region {region:?}, coordinate {i}: {} vs reference {}",
                 x[i],
                 x_ref[i]
             );
         }
     }
+}
+
+/// A region of at least every block is FIRE 2.0's global restart, to the bit; regions
+/// of one block are a different run.
+#[test]
+fn one_region_is_the_global_restart_to_the_bit() {
+    let start = vec![-1.2, 1.0, 0.0, 0.0, 2.0, 3.0, 0.5, -0.5, 1.5, 1.0];
+    let run = |region| {
+        let p = FireParams {
+            dt_start: 0.01,
+            dt_max: 0.06,
+            n_delay: 5,
+            max_steps: 300,
+            max_displacement: Some(0.02),
+            restart_region: region,
+            ..FireParams::default()
+        };
+        let mut x = start.clone();
+        let r = minimize(&mut Rosenbrock, &mut x, &p).unwrap_err();
+        let r = r.report().unwrap().clone();
+        assert!(r.uphill_steps > 3, "the run must exercise restarts");
+        (x.iter().map(|a| a.to_bits()).collect::<Vec<_>>(), r)
+    };
+    let global = run(None);
+    for region in [5, 6, u32::MAX] {
+        assert_eq!(run(Some(region)), global, "region of {region} blocks");
+    }
+    assert_ne!(run(Some(1)).0, global.0);
 }
 
 // ---------------------------------------------------------------- failures are reported
@@ -410,6 +473,13 @@ fn invalid_parameters_and_lengths_are_rejected() {
                 ..bowl_params()
             },
             "adaptive_dt_max.ceiling",
+        ),
+        (
+            FireParams {
+                restart_region: Some(0),
+                ..bowl_params()
+            },
+            "restart_region",
         ),
         (
             FireParams {
@@ -665,14 +735,32 @@ fn quartic_run(n: usize) -> (Vec<f64>, Vec<f64>, FireParams) {
 fn bitwise_identical_for_any_thread_count() {
     let n = 40_000; // ≈ 10 chunks: the parallel path is taken
     let (start, a, p) = quartic_run(n);
+    let global = same_bits_for_any_thread_count(&start, &a, &p);
+    // regional restarts (regions of 3 and 7 blocks, the last one short): their own
+    // runs, each the same for any thread count
+    for region in [3, 7] {
+        let p = FireParams {
+            restart_region: Some(region),
+            ..p.clone()
+        };
+        let x = same_bits_for_any_thread_count(&start, &a, &p);
+        assert!(
+            x != global,
+            "regions of {region} blocks must change the run"
+        );
+    }
+}
+
+/// The bits of `x` after FIRE with `p` from `start`, checked equal for 1, 2 and 3 threads.
+fn same_bits_for_any_thread_count(start: &[f64], a: &[f64], p: &FireParams) -> Vec<u64> {
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
         pool.install(|| {
-            let mut x = start.clone();
-            let res = minimize(&mut QuarticField { a: a.clone() }, &mut x, &p);
+            let mut x = start.to_vec();
+            let res = minimize(&mut QuarticField { a: a.to_vec() }, &mut x, p);
             (x, res)
         })
     };
@@ -696,6 +784,7 @@ fn bitwise_identical_for_any_thread_count() {
         assert_eq!(rep.dt_final.to_bits(), rep2.dt_final.to_bits());
         assert_eq!(rep, rep2);
     }
+    x1.iter().map(|a| a.to_bits()).collect()
 }
 
 /// [`QuarticField`] with FIRE's sums fused into its evaluation: chunk by chunk, last
@@ -875,14 +964,23 @@ fn the_adaptive_dt_max_follows_the_curvature_and_keeps_the_minimum() {
 fn parameters_without_the_adaptive_step_serialise_as_before() {
     let json = serde_json::to_string(&FireParams::default()).unwrap();
     assert!(!json.contains("adaptive"), "{json}");
+    assert!(!json.contains("restart_region"), "{json}");
     let back: FireParams = serde_json::from_str(&json).unwrap();
     assert_eq!(back, FireParams::default());
-    let with = FireParams {
-        adaptive_dt_max: Some(AdaptiveDtMax::default()),
-        ..FireParams::default()
-    };
-    let back: FireParams = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
-    assert_eq!(back, with);
+    for with in [
+        FireParams {
+            adaptive_dt_max: Some(AdaptiveDtMax::default()),
+            ..FireParams::default()
+        },
+        FireParams {
+            restart_region: Some(1024),
+            ..FireParams::default()
+        },
+    ] {
+        let back: FireParams =
+            serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
+        assert_eq!(back, with);
+    }
 }
 
 // ---------------------------------------------------------------- pause and resume

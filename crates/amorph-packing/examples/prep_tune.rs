@@ -1,7 +1,7 @@
 //! FIRE parameters of the preparation (the enthalpy route, adaptive dt_max 0.9, as
 //! `amorph pack --adaptive-dt-max=0.9`): force evaluations and uphill restarts per
 //! minimisation, for one seed and a list of `key=value` overrides of `FireParams`:
-//! `cargo run --release -p amorph-packing --example prep_tune -- N SEED [f_alpha=0.995 alpha_start=0.1 ...]`.
+//! `cargo run --release -p amorph-packing --example prep_tune -- N SEED [f_alpha=0.995 alpha_start=0.1 restart_region=1024 ...]`.
 use amorph_fire::{AdaptiveDtMax, FireParams};
 use amorph_packing::{PackParams, Target, pack};
 use std::time::Instant;
@@ -23,6 +23,7 @@ fn main() {
             "f_dec" => fire.f_dec = x,
             "f_inc" => fire.f_inc = x,
             "n_delay" => fire.n_delay = x as u32,
+            "restart_region" => fire.restart_region = Some(x as u32),
             "dt_max" => fire.dt_max = x,
             "fraction" => fire.adaptive_dt_max = Some(AdaptiveDtMax::with_fraction(x)),
             "uphill_correction" => fire.uphill_correction = x != 0.0,

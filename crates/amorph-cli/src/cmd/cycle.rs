@@ -71,6 +71,14 @@ pub struct CycleArgs {
     /// else 20].
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub prep_n_delay: Option<u32>,
+    /// FIRE's regional restarts in the preparation only (`amorph pack --restart-region`;
+    /// the cycle's relaxations keep FIRE 2.0's global restart): regions of K disks. 1024
+    /// took a median 0.68 (0.53–0.71, 4 seeds) of the default's force evaluations to
+    /// prepare N = 80,000 at P = 0.41 with --adaptive-dt-max (docs/performance.md);
+    /// another trajectory, so other packings [default: the run file's `[pack.fire]`,
+    /// else the global restart].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub prep_restart_region: Option<u32>,
     /// After each radius change, run damped MD (a = F − γv) for this long before FIRE
     /// (inertial relaxation; default: FIRE alone).
     #[arg(long, value_name = "T", allow_negative_numbers = true, value_parser = common::positive_f64)]
@@ -134,12 +142,17 @@ pub fn params_from(args: &CycleArgs) -> anyhow::Result<CycleParams> {
     if let Some(w) = args.wall_reff {
         p.pack.contact.wall_reff = w.into();
     }
-    if let Some(k) = args.prep_n_delay {
+    if args.prep_n_delay.is_some() || args.prep_restart_region.is_some() {
         // the cycle's relaxations keep the FIRE they had (`pack.fire`'s, unless set apart)
         if p.fire.is_none() {
             p.fire = Some(p.pack.fire.clone());
         }
-        p.pack.fire.n_delay = k;
+        if let Some(k) = args.prep_n_delay {
+            p.pack.fire.n_delay = k;
+        }
+        if let Some(k) = args.prep_restart_region {
+            p.pack.fire.restart_region = Some(k);
+        }
     }
     let tol = match p.pack.target {
         Target::Pressure { rel_tol, .. } => rel_tol,

@@ -63,6 +63,14 @@ pub struct PackArgs {
     /// trajectory, so another packing.
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub n_delay: Option<u32>,
+    /// FIRE restarts by regions of K consecutive disks (compact patches of the packing's
+    /// spatial order): on an uphill step only the regions going uphill stop, the rest
+    /// keep their velocity. 1024 took a median 0.68 (0.53–0.71, 4 seeds) of the default's
+    /// force evaluations to prepare N = 80,000 at P = 0.41 with --adaptive-dt-max
+    /// (docs/performance.md); another trajectory, so another packing [default: FIRE
+    /// 2.0's global restart].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub restart_region: Option<u32>,
     /// Radius of the central disk.
     #[arg(long, value_name = "R", default_value_t = 0.65, allow_negative_numbers = true, value_parser = common::positive_f64)]
     pub r_in: f64,
@@ -126,6 +134,9 @@ pub fn run(args: &PackArgs) -> anyhow::Result<()> {
     args.prep.apply(&mut params);
     if let Some(k) = args.n_delay {
         params.fire.n_delay = k;
+    }
+    if let Some(k) = args.restart_region {
+        params.fire.restart_region = Some(k);
     }
     let format = common::output_format(&args.output, args.to)?;
     // everything is checked before the work: the parameters, the memory, the output
