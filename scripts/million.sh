@@ -14,10 +14,12 @@
 #   rss.csv         resident memory sampled every 2 s: unix time, VmRSS in kB, stage
 #   stages.txt      per stage: wall time (timing.json) and peak sampled VmRSS
 #   log.txt         the cycle's progress
-# The preparation's FIRE takes N_delay PREP_N_DELAY (default 5: a median 0.79 of the
-# default 20's force evaluations at N = 80,000 over 4 seeds, docs/performance.md); PREP_N_DELAY= (empty)
-# leaves FIRE's default, as the run of 2026-12-25 was started (a resume needs the
-# parameters it started with).
+# The preparation's FIRE restarts by regions of PREP_RESTART_REGION disks (default 1024:
+# 0.53-0.71 of the default's force evaluations at N = 80,000 over 4 seeds,
+# docs/performance.md, session 29) and takes N_delay PREP_N_DELAY (default: FIRE's 20;
+# 5 took a median 0.79 alone, and did not help with the regional restarts). Empty values
+# leave FIRE's defaults, as the run of 2026-12-25 was started: it resumes with
+# PREP_RESTART_REGION= (a resume needs the parameters it started with).
 # Threads: RAYON_NUM_THREADS (default: all cores). N=… and EPS=… change the size and ε. Takes hours
 # on 2 cores (the initial relaxation alone took 75 min, 2026-12-25); AMORPH=… picks the binary.
 set -euo pipefail
@@ -31,8 +33,10 @@ mkdir -p "$DIR"
 resume=()
 [ -d "$DIR/run" ] && resume=(--resume)
 nd=()
-PREP_N_DELAY=${PREP_N_DELAY-5}
-[ -n "$PREP_N_DELAY" ] && nd=(--prep-n-delay "$PREP_N_DELAY")
+PREP_N_DELAY=${PREP_N_DELAY-}
+PREP_RESTART_REGION=${PREP_RESTART_REGION-1024}
+[ -n "$PREP_N_DELAY" ] && nd+=(--prep-n-delay "$PREP_N_DELAY")
+[ -n "$PREP_RESTART_REGION" ] && nd+=(--prep-restart-region "$PREP_RESTART_REGION")
 /usr/bin/time -v -o "$DIR/time-v.txt" "$BIN" cycle --n "${N:-1000000}" --pressure 0.41 \
     --inflation "$EPS" --adaptive-dt-max "${nd[@]}" --out "$DIR/run" "${resume[@]}" 2>>"$DIR/log.txt" &
 tpid=$!
