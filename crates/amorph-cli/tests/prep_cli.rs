@@ -21,6 +21,16 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
+/// `amorph cycle ARGS -q --out OUT`, which must succeed; its results.json.
+fn cycle_results(args: &[&str], out: &Path) -> serde_json::Value {
+    let mut a = vec!["cycle"];
+    a.extend_from_slice(args);
+    a.extend_from_slice(&["-q", "--out", out.to_str().unwrap()]);
+    let o = amorph(&a);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap()
+}
+
 #[test]
 fn compression_and_a_stiff_wall_reach_the_packing() {
     let d = dir("compress");
@@ -184,17 +194,7 @@ fn run_file_takes_the_route_and_annealing() {
     )
     .unwrap();
     let out = d.join("run");
-    let o = amorph(&[
-        "cycle",
-        "--config",
-        f.to_str().unwrap(),
-        "-q",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let res: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    let res = cycle_results(&["--config", f.to_str().unwrap()], &out);
     let pack = &res["params"]["pack"];
     assert_eq!(pack["route"]["Compress"]["step"], 0.05);
     assert_eq!(pack["anneal"]["cycles"], 1);
@@ -261,17 +261,7 @@ fn the_pressure_search_method_is_chosen_by_flag_and_run_file() {
     )
     .unwrap();
     let out = d.join("run");
-    let o = amorph(&[
-        "cycle",
-        "--config",
-        f.to_str().unwrap(),
-        "-q",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let res: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    let res = cycle_results(&["--config", f.to_str().unwrap()], &out);
     assert_eq!(res["params"]["pack"]["pressure_search"], "Enthalpy");
 }
 
@@ -379,25 +369,21 @@ fn the_preparation_fire_flags_reach_its_fire_only() {
 
         let out = d.join(format!("run-{key}"));
         let cycle_flag = format!("--prep-{flag}");
-        let o = amorph(&[
-            "cycle",
-            "--n",
-            "200",
-            "--pressure",
-            "30",
-            "--seed",
-            "4",
-            "--inflation",
-            "0.05",
-            &cycle_flag,
-            &v,
-            "-q",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let res: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+        let res = cycle_results(
+            &[
+                "--n",
+                "200",
+                "--pressure",
+                "30",
+                "--seed",
+                "4",
+                "--inflation",
+                "0.05",
+                &cycle_flag,
+                &v,
+            ],
+            &out,
+        );
         assert_eq!(
             res["params"]["pack"]["fire"][key], value,
             "{cycle_flag}: the preparation's"

@@ -237,28 +237,11 @@ pub(crate) fn pass_b(layout: &Layout, x: &mut [f64], v: &mut [f64], f: &[f64], u
     }
 }
 
-/// Each region's sums (`len` coordinates, a multiple of the block; the last may be
-/// shorter) into `out`, resized to the number of regions: one fixed sequential loop per
-/// region, so the same for any thread count. (Regional restarts read only the power.)
-pub(crate) fn region_sums(layout: &Layout, len: usize, f: &[f64], v: &[f64], out: &mut Vec<Sums>) {
-    let b = layout.block;
-    debug_assert!(len > 0 && len % b == 0);
-    out.resize(f.len().div_ceil(len), Sums::default());
-    if layout.parallel {
-        f.par_chunks(len)
-            .zip(v.par_chunks(len))
-            .zip(out.par_iter_mut())
-            .for_each(|((fc, vc), o)| *o = chunk_sums(fc, vc, b));
-    } else {
-        for ((fc, vc), o) in f.chunks(len).zip(v.chunks(len)).zip(out.iter_mut()) {
-            *o = chunk_sums(fc, vc, b);
-        }
-    }
-}
-
-/// Pass B of an uphill step with regional restarts: region `r` (`len` coordinates, as
-/// [`region_sums`] cut them) is updated with `keep` if its power `regions[r].p` is
-/// positive, else with `restart`. Elementwise, so any thread count gives the same bits.
+/// Pass B of an uphill step with regional restarts: the coordinates are cut into regions
+/// of `len` (a multiple of the block; the last may be shorter), and each region takes
+/// `keep` if its own power F·v (one fixed sequential sum, read in the same sweep) is
+/// positive, else `restart`. Each region depends only on its own coordinates, so any
+/// thread count gives the same bits.
 pub(crate) fn pass_b_regions(
     layout: &Layout,
     len: usize,
@@ -266,25 +249,28 @@ pub(crate) fn pass_b_regions(
     v: &mut [f64],
     f: &[f64],
     (restart, keep): (&Update, &Update),
-    regions: &[Sums],
 ) -> u64 {
     let b = layout.block;
-    let one = |((xc, vc), fc): ((&mut [f64], &mut [f64]), &[f64]), r: &Sums| {
-        chunk_update(xc, vc, fc, if r.p > 0.0 { keep } else { restart }, b)
+    debug_assert!(len > 0 && len % b == 0);
+    let one = |((xc, vc), fc): ((&mut [f64], &mut [f64]), &[f64])| {
+        let u = if chunk_sums(fc, vc, b).p > 0.0 {
+            keep
+        } else {
+            restart
+        };
+        chunk_update(xc, vc, fc, u, b)
     };
     if layout.parallel {
         x.par_chunks_mut(len)
             .zip(v.par_chunks_mut(len))
             .zip(f.par_chunks(len))
-            .zip(regions.par_iter())
-            .map(|(c, r)| one(c, r))
+            .map(one)
             .sum()
     } else {
         x.chunks_mut(len)
             .zip(v.chunks_mut(len))
             .zip(f.chunks(len))
-            .zip(regions.iter())
-            .map(|(c, r)| one(c, r))
+            .map(one)
             .sum()
     }
 }

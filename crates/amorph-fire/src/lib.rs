@@ -701,9 +701,6 @@ impl<'p> Fire<'p> {
         let layout = Layout::new(n, block);
         let mut partials = vec![Sums::default(); layout.n_chunks];
         let mut fused = vec![ChunkSums::default(); layout.n_chunks];
-        // each region's sums on an uphill step with regional restarts (allocated at the
-        // first one)
-        let mut regions: Vec<Sums> = Vec::new();
         let cap = params.max_displacement.unwrap_or(f64::INFINITY);
         let f = &mut self.f;
         let FireState {
@@ -847,16 +844,6 @@ impl<'p> Fire<'p> {
                 };
                 (0.0, c)
             };
-            // Regional restarts: on an uphill step, the regions whose own power is
-            // positive keep their velocities.
-            let region = match params.restart_region {
-                Some(r) if keep_v == 0.0 => {
-                    let len = (r as usize).saturating_mul(block).min(n);
-                    kernels::region_sums(&layout, len, f, v, &mut regions);
-                    Some(len)
-                }
-                _ => None,
-            };
             // v' = keep_v·v + dt F, with |v'|² from the pass-A sums (no extra pass);
             // mixing v'' = (1−α) v' + α |v'| F/|F| = c_v v + c_f F. (With regional
             // restarts the mixing is the global restart's, v'' = dt F, and a kept region
@@ -874,16 +861,19 @@ impl<'p> Fire<'p> {
                 c_corr,
                 cap,
             };
-            *capped_moves += match region {
-                None => kernels::pass_b(&layout, x, v, f, &u),
-                Some(len) => {
+            *capped_moves += match params.restart_region {
+                // regional restarts: on an uphill step, a region whose own power is
+                // positive keeps (1 − α) v and takes no correction
+                Some(r) if keep_v == 0.0 => {
+                    let len = (r as usize).saturating_mul(block).min(n);
                     let kept = Update {
                         c_v: 1.0 - *alpha,
                         c_corr: 0.0,
                         ..u
                     };
-                    kernels::pass_b_regions(&layout, len, x, v, f, (&u, &kept), &regions)
+                    kernels::pass_b_regions(&layout, len, x, v, f, (&u, &kept))
                 }
+                _ => kernels::pass_b(&layout, x, v, f, &u),
             };
             *steps += 1;
             obj.moved(x);
