@@ -8,7 +8,9 @@
 //! - `inflate-5`, `inflate-25`: the FIRE-prepared packing at P = 0.41 of seed s with the
 //!   central disk inflated by 5 % or 25 % (the first relaxation of a cycle). The packing
 //!   is the protocol study's (`target/protocol/nN-p0.41/visc-1/seed-s/configs/prepared.cbor`)
-//!   when it exists, else prepared here and cached under `target/minimisers/`.
+//!   when it exists, else `target/minimisers/nN/prepared-seed-s.cbor` when it exists (put
+//!   there by hand, e.g. from `amorph pack -o`, to prepare large N once and elsewhere),
+//!   else prepared here and cached under `target/minimisers/`.
 //!
 //! Every run counts calls of the force routine (energy and forces together) until
 //! F_max < f_tol. Output: one line per run as it finishes, then a table of median and
@@ -224,6 +226,11 @@ fn prepared(root: &Path, n: usize, seed: u64) -> anyhow::Result<Config> {
     ));
     if protocol.exists() {
         return Ok(amorph_io::read_any(&protocol, None)?.config);
+    }
+    // a packing prepared elsewhere, e.g. by `amorph pack -o`, in any format amorph reads
+    let given = root.join(format!("target/minimisers/n{n}/prepared-seed-{seed}.cbor"));
+    if given.exists() {
+        return Ok(amorph_io::read_any(&given, None)?.config);
     }
     let cache = root.join(format!("target/minimisers/n{n}/prepared-seed-{seed}.json"));
     cached_config(

@@ -54,8 +54,8 @@ pub struct ProtocolArgs {
     #[arg(long, default_value_t = 0.41)]
     pressure: f64,
     /// Run only these groups (names as in the table); default: all but fire-qs100 and the
-    /// checks of another group (visc-1-late, visc-1-dt2.5e-4, research-dt5e-4,
-    /// research-dt1e-5, research-total, research-qs10).
+    /// checks of another group (fire-adapt, fire-adapt-rr1024, visc-1-late,
+    /// visc-1-dt2.5e-4, research-dt5e-4, research-dt1e-5, research-total, research-qs10).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<String>>,
     /// Only tabulate the runs that have finished (run nothing), e.g. while several
@@ -153,9 +153,19 @@ struct Group {
     what: String,
     dynamics: Dynamics,
     substeps: usize,
-    /// FIRE's dt_max from the contacts' stiffness in the cycle's relaxations (the
-    /// preparation, shared by the groups, keeps the fixed one).
-    adaptive_fire: bool,
+    /// The FIRE of the cycle's relaxations (the preparation, shared by the groups, keeps
+    /// the study's own).
+    cycle_fire: CycleFire,
+}
+
+/// How a group's cycle relaxations change the preparation's FIRE.
+#[derive(Clone, Copy)]
+enum CycleFire {
+    /// The preparation's FIRE, unchanged.
+    Prep,
+    /// dt_max from the contacts' stiffness (0.9 of the Gershgorin stable step), and
+    /// optionally FIRE's restarts by regions of that many disks.
+    Adaptive { restart_region: Option<u32> },
 }
 
 fn dem(dt: f64, gamma_n: f64, gamma_viscous: f64, handoff: Handoff) -> Dynamics {
@@ -185,28 +195,37 @@ fn groups() -> Vec<Group> {
             what: "FIRE, instantaneous radius change".into(),
             dynamics: Dynamics::Fire,
             substeps: 1,
-            adaptive_fire: false,
+            cycle_fire: CycleFire::Prep,
         },
         Group {
             name: "fire-qs10",
             what: "FIRE, 10 relaxed sub-steps".into(),
             dynamics: Dynamics::Fire,
             substeps: 10,
-            adaptive_fire: false,
+            cycle_fire: CycleFire::Prep,
         },
         Group {
             name: "fire-qs100",
             what: "FIRE, 100 relaxed sub-steps".into(),
             dynamics: Dynamics::Fire,
             substeps: 100,
-            adaptive_fire: false,
+            cycle_fire: CycleFire::Prep,
         },
         Group {
             name: "fire-adapt",
             what: "FIRE with dt_max from the contacts' stiffness (0.9 of the Gershgorin stable step), instantaneous radius change".into(),
             dynamics: Dynamics::Fire,
             substeps: 1,
-            adaptive_fire: true,
+            cycle_fire: CycleFire::Adaptive { restart_region: None },
+        },
+        Group {
+            name: "fire-adapt-rr1024",
+            what: "fire-adapt with FIRE's restarts by regions of 1024 disks (docs/physics.md §2.2), instantaneous radius change".into(),
+            dynamics: Dynamics::Fire,
+            substeps: 1,
+            cycle_fire: CycleFire::Adaptive {
+                restart_region: Some(1024),
+            },
         },
     ];
     for (name, gn, dt) in [
@@ -222,7 +241,7 @@ fn groups() -> Vec<Group> {
             ),
             dynamics: dem(dt, gn, 0.0, timed),
             substeps: 1,
-            adaptive_fire: false,
+            cycle_fire: CycleFire::Prep,
         });
     }
     for (name, gv) in [("visc-0.1", 0.1), ("visc-1", 1.0), ("visc-10", 10.0)] {
@@ -233,7 +252,7 @@ fn groups() -> Vec<Group> {
             ),
             dynamics: dem(5e-4, 0.0, gv, quiet),
             substeps: 1,
-            adaptive_fire: false,
+            cycle_fire: CycleFire::Prep,
         });
     }
     // the same viscous damping at half the time step: does ΔE depend on dt?
@@ -243,7 +262,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(2.5e-4, 0.0, 1.0, quiet),
         substeps: 1,
-        adaptive_fire: false,
+        cycle_fire: CycleFire::Prep,
     });
     // the same viscous damping with a 100× later hand-off: does FIRE's part matter?
     g.push(Group {
@@ -262,7 +281,7 @@ fn groups() -> Vec<Group> {
             },
         ),
         substeps: 1,
-        adaptive_fire: false,
+        cycle_fire: CycleFire::Prep,
     });
     g.push(Group {
         name: "research",
@@ -270,7 +289,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(1e-4, 500.0, 0.9, quiet),
         substeps: 1,
-        adaptive_fire: false,
+        cycle_fire: CycleFire::Prep,
     });
     // the same at 5× the time step (dem-gn500's): does the research group's ΔE depend on dt?
     g.push(Group {
@@ -279,7 +298,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(5e-4, 500.0, 0.9, quiet),
         substeps: 1,
-        adaptive_fire: false,
+        cycle_fire: CycleFire::Prep,
     });
     // the paper's stopping rule: the "resultant force" on each disk (LAMMPS's fmax: the
     // dampers' forces included) below f_tol, checked every step, no FIRE. In overdamped
@@ -301,7 +320,7 @@ fn groups() -> Vec<Group> {
             ..DemRelax::default()
         }),
         substeps: 1,
-        adaptive_fire: false,
+        cycle_fire: CycleFire::Prep,
     });
     // the inflation in 10 equal sub-steps, each relaxed to rest by the same damped
     // dynamics: no single shock, the quasi-static limit of a ramped radius (LAMMPS's
@@ -312,7 +331,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(5e-4, 500.0, 0.9, quiet),
         substeps: 10,
-        adaptive_fire: false,
+        cycle_fire: CycleFire::Prep,
     });
     // the research line's own time step, 10× fewer than the research group's: 10× the steps
     g.push(Group {
@@ -321,7 +340,7 @@ fn groups() -> Vec<Group> {
             .into(),
         dynamics: dem(1e-5, 500.0, 0.9, quiet),
         substeps: 1,
-        adaptive_fire: false,
+        cycle_fire: CycleFire::Prep,
     });
     g
 }
@@ -331,6 +350,7 @@ fn groups() -> Vec<Group> {
 fn partner(name: &str) -> Option<&'static str> {
     match name {
         "fire-qs10" | "fire-qs100" | "fire-adapt" => Some("fire"),
+        "fire-adapt-rr1024" => Some("fire-adapt"),
         "visc-1-late" | "visc-1-dt2.5e-4" => Some("visc-1"),
         "research-dt5e-4" | "research-dt1e-5" => Some("research"),
         "research-total" | "research-qs10" => Some("research-dt5e-4"),
@@ -536,12 +556,16 @@ fn run_params(args: &ProtocolArgs, n: usize, seed: u64, g: &Group) -> CycleParam
     };
     args.apply_prep(&mut pack);
     CycleParams {
-        fire: g.adaptive_fire.then(|| FireParams {
-            adaptive_dt_max: Some(AdaptiveDtMax::with_fraction(
-                amorph_contact::CURVATURE_BOUND_DT_FRACTION,
-            )),
-            ..pack.fire.clone()
-        }),
+        fire: match g.cycle_fire {
+            CycleFire::Prep => None,
+            CycleFire::Adaptive { restart_region } => Some(FireParams {
+                adaptive_dt_max: Some(AdaptiveDtMax::with_fraction(
+                    amorph_contact::CURVATURE_BOUND_DT_FRACTION,
+                )),
+                restart_region,
+                ..pack.fire.clone()
+            }),
+        },
         pack,
         inflations: args.inflations.clone(),
         substeps: g.substeps,
@@ -1526,6 +1550,43 @@ mod tests {
         assert!(e.contains("line 2, field 4"), "{e}");
     }
 
+    /// The FIRE groups change the cycle's relaxations only, each as its name says; the
+    /// preparation, shared by all groups on the same packings, keeps the study's FIRE.
+    #[test]
+    fn the_fire_groups_change_the_cycle_fire_only() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            p: ProtocolArgs,
+        }
+        let args = Cli::try_parse_from(["protocol", "--n", "50"]).unwrap().p;
+        let gs = groups();
+        let params = |name: &str| {
+            let g = gs.iter().find(|g| g.name == name).unwrap();
+            run_params(&args, 50, 1, g)
+        };
+        let (fire, adapt, rr) = (
+            params("fire"),
+            params("fire-adapt"),
+            params("fire-adapt-rr1024"),
+        );
+        assert_eq!(fire.pack, adapt.pack);
+        assert_eq!(fire.pack, rr.pack);
+        assert_eq!(fire.cycle_fire(), &fire.pack.fire);
+        let (a, r) = (adapt.cycle_fire(), rr.cycle_fire());
+        assert!(a.adaptive_dt_max.is_some() && a.restart_region.is_none());
+        assert_eq!(r.restart_region, Some(1024));
+        assert_eq!(
+            &FireParams {
+                restart_region: None,
+                ..r.clone()
+            },
+            a
+        );
+        assert_eq!(partner("fire-adapt-rr1024"), Some("fire-adapt"));
+    }
+
     #[test]
     fn the_default_groups_leave_out_the_checks() {
         let default: Vec<&str> = groups()
@@ -1536,6 +1597,7 @@ mod tests {
         for check in [
             "fire-qs100",
             "fire-adapt",
+            "fire-adapt-rr1024",
             "visc-1-late",
             "visc-1-dt2.5e-4",
             "research-dt5e-4",
