@@ -10,7 +10,8 @@
 #   run/            the cycle's run directory (results.json, timing.json, configs, profiles);
 #                   rerunning the script resumes it from its last snapshot (every 5 min,
 #                   inside the preparation and the cycle's relaxations alike)
-#   time-v.txt      /usr/bin/time -v of the whole process (peak memory, CPU time)
+#   time-v.txt      /usr/bin/time -v of the last process (peak memory, CPU time); a resumed
+#                   run appends the previous process's to time-v-all.txt first
 #   rss.csv         resident memory sampled every 2 s: unix time, VmRSS in kB, stage
 #   stages.txt      per stage: wall time (timing.json) and peak sampled VmRSS
 #   log.txt         the cycle's progress
@@ -30,6 +31,10 @@ EPS=${EPS:-0.05}
 [ -x "$BIN" ] || { echo "million.sh: $BIN not found; build it with: cargo build --release -p amorph-cli" >&2; exit 2; }
 [ -x /usr/bin/time ] || { echo "million.sh: /usr/bin/time not found; install it with: apt-get install time" >&2; exit 2; }
 mkdir -p "$DIR"
+# a resume would overwrite the last process's record: keep every one
+if [ -s "$DIR/time-v.txt" ]; then
+    { echo "== process that ended $(date -r "$DIR/time-v.txt" -u +%FT%TZ)"; cat "$DIR/time-v.txt"; } >>"$DIR/time-v-all.txt"
+fi
 resume=()
 [ -d "$DIR/run" ] && resume=(--resume)
 nd=()
@@ -59,6 +64,8 @@ wait "$tpid" || rc=$?
         peak=$(awk -F, -v s="$st" '$3 == s && $2 > m {m = $2} END {printf "%.0f", m / 1024}' "$DIR/rss.csv")
         echo "$st ${secs:-running} $peak"
     done
+    echo "peak sampled VmRSS over every process: $(awk -F, 'NR > 1 && $2 > m {m = $2} END {if (m) printf "%.0f MB", m / 1024; else printf "none sampled (a run under 2 s)"}' "$DIR/rss.csv")"
+    echo "the last process (time-v-all.txt has the earlier ones):"
     grep -E "Maximum resident|Elapsed|User time|System time" "$DIR/time-v.txt"
 } | tee "$DIR/stages.txt"
 exit "$rc"
