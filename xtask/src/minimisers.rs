@@ -536,28 +536,35 @@ pub fn run(args: &MinimisersArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The method the others are compared with: `fire` when it ran, else the first one named.
+fn baseline(methods: &[String]) -> Option<&str> {
+    methods
+        .iter()
+        .find(|m| m.as_str() == "fire")
+        .or(methods.first())
+        .map(String::as_str)
+}
+
 fn summary(args: &MinimisersArgs, runs: &[Run]) -> String {
+    let base = baseline(&args.methods).unwrap_or("fire");
     let mut md = format!(
         "Force evaluations to F_max < {:.0e}, N = {}, seeds 1–{} (median, range over the seeds that converged; \
+         per seed: the ratio to {base} on the same seed, median over the seeds both converged on; \
          wall time median, one process on a shared machine: an indication only).\n\n\
-         | start | method | converged | evaluations: median | min–max | median / FIRE's | wall s | same minimum as FIRE |\n\
-         |---|---|---|---|---|---|---|---|\n",
+         | start | method | converged | evaluations: median | min–max | median / {base}'s | per-seed ratio to {base}: median (min–max) | wall s | same minimum as {base} |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
         args.f_tol, args.n, args.seeds
     );
     for s in &args.starts {
-        let fire_med = {
-            let mut v: Vec<f64> = runs
-                .iter()
-                .filter(|r| &r.start == s && r.method == "fire" && r.converged)
-                .map(|r| r.evaluations as f64)
-                .collect();
+        let base_runs: BTreeMap<u64, &Run> = runs
+            .iter()
+            .filter(|r| &r.start == s && r.method == base && r.converged)
+            .map(|r| (r.seed, r))
+            .collect();
+        let base_med = {
+            let mut v: Vec<f64> = base_runs.values().map(|r| r.evaluations as f64).collect();
             (!v.is_empty()).then(|| median(&mut v))
         };
-        let fire_e: BTreeMap<u64, f64> = runs
-            .iter()
-            .filter(|r| &r.start == s && r.method == "fire" && r.converged)
-            .map(|r| (r.seed, r.energy))
-            .collect();
         for m in &args.methods {
             let mine: Vec<&Run> = runs
                 .iter()
@@ -572,25 +579,35 @@ fn summary(args: &MinimisersArgs, runs: &[Run]) -> String {
                 let med = median(&mut ev);
                 (med, ev[0], ev[ev.len() - 1])
             };
-            let same = ok
+            let paired: Vec<(&Run, &Run)> = ok
                 .iter()
-                .filter(|r| {
-                    fire_e
-                        .get(&r.seed)
-                        .is_some_and(|&e| ((r.energy - e) / e).abs() < 1e-6)
-                })
+                .filter_map(|r| base_runs.get(&r.seed).map(|b| (*r, *b)))
+                .collect();
+            let same = paired
+                .iter()
+                .filter(|(r, b)| ((r.energy - b.energy) / b.energy).abs() < 1e-6)
                 .count();
-            let compared = ok.iter().filter(|r| fire_e.contains_key(&r.seed)).count();
+            let mut ratios: Vec<f64> = paired
+                .iter()
+                .map(|(r, b)| r.evaluations as f64 / b.evaluations as f64)
+                .collect();
+            let per_seed = if ratios.is_empty() {
+                "–".to_string()
+            } else {
+                let mr = median(&mut ratios);
+                format!("{mr:.2} ({:.2}–{:.2})", ratios[0], ratios[ratios.len() - 1])
+            };
             md.push_str(&format!(
-                "| {s} | {m} | {}/{} | {med:.0} | {lo:.0}–{hi:.0} | {} | {} | {same}/{compared} |\n",
+                "| {s} | {m} | {}/{} | {med:.0} | {lo:.0}–{hi:.0} | {} | {per_seed} | {} | {same}/{} |\n",
                 ok.len(),
                 mine.len(),
-                fire_med.map_or("–".into(), |f| format!("{:.2}", med / f)),
+                base_med.map_or("–".into(), |f| format!("{:.2}", med / f)),
                 if secs.is_empty() {
                     "–".into()
                 } else {
                     format!("{:.1}", median(&mut secs))
                 },
+                paired.len(),
             ));
         }
     }
@@ -606,6 +623,61 @@ mod tests {
     struct Cli {
         #[command(flatten)]
         m: MinimisersArgs,
+    }
+
+    /// Without `fire`, the first method is the baseline: its median ratio, the per-seed
+    /// ratios paired by seed and the same-minimum count are against it, and a seed it did
+    /// not converge on is left out of the pairs.
+    #[test]
+    fn the_summary_compares_with_fire_or_else_the_first_method() {
+        let run = |method: &str, seed, converged, evaluations, energy| Run {
+            start: "inflate-5".into(),
+            seed,
+            method: method.into(),
+            converged,
+            evaluations,
+            energy,
+            f_max: 0.0,
+            seconds: 1.0,
+            note: String::new(),
+        };
+        let runs = vec![
+            run("a", 1, true, 100, 9.0),
+            run("b", 1, true, 50, 9.0),
+            run("a", 2, true, 200, 8.0),
+            run("b", 2, true, 400, 7.0),
+            run("a", 3, false, 1000, 7.5),
+            run("b", 3, true, 10, 7.5),
+        ];
+        let args = Cli::try_parse_from([
+            "m",
+            "--seeds",
+            "3",
+            "--starts",
+            "inflate-5",
+            "--methods",
+            "a,b",
+        ])
+        .unwrap()
+        .m;
+        let md = summary(&args, &runs);
+        assert!(md.contains("median / a's"), "{md}");
+        // b: converged 3/3, median 50 of (10, 50, 400); a's median 150 of (100, 200);
+        // pairs on seeds 1 and 2 only: ratios 0.5 and 2.0, one same minimum
+        assert!(
+            md.contains(
+                "| inflate-5 | b | 3/3 | 50 | 10–400 | 0.33 | 1.25 (0.50–2.00) | 1.0 | 1/2 |"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "| inflate-5 | a | 2/3 | 150 | 100–200 | 1.00 | 1.00 (1.00–1.00) | 1.0 | 2/2 |"
+            ),
+            "{md}"
+        );
+        assert_eq!(baseline(&["x".into(), "fire".into()]), Some("fire"));
+        assert_eq!(baseline(&[]), None);
     }
 
     fn parse(a: &[&str]) -> MinimisersArgs {
