@@ -224,13 +224,10 @@ fn prepared(root: &Path, n: usize, seed: u64) -> anyhow::Result<Config> {
     let protocol = root.join(format!(
         "target/protocol/n{n}-p0.41/visc-1/seed-{seed}/configs/prepared.cbor"
     ));
-    if protocol.exists() {
-        return Ok(amorph_io::read_any(&protocol, None)?.config);
-    }
-    // a packing prepared elsewhere, e.g. by `amorph pack -o`, in any format amorph reads
+    // else a packing prepared elsewhere, e.g. by `amorph pack -o`, in any format amorph reads
     let given = root.join(format!("target/minimisers/n{n}/prepared-seed-{seed}.cbor"));
-    if given.exists() {
-        return Ok(amorph_io::read_any(&given, None)?.config);
+    if let Some(p) = [protocol, given].into_iter().find(|p| p.exists()) {
+        return Ok(amorph_io::read_any(&p, None)?.config);
     }
     let cache = root.join(format!("target/minimisers/n{n}/prepared-seed-{seed}.json"));
     cached_config(
